@@ -1,0 +1,27 @@
+# The README's two commands: `make plan` (the main job) and `make test`.
+# Both create or reuse .venv at the repository root.
+PY := .venv/bin/python
+STAMP := .venv/.installed
+
+.PHONY: venv plan test lint bench clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(PY) || python3 -m venv .venv
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c constraints.txt -e ".[rl,dev]"
+	touch $(STAMP)
+
+plan: $(STAMP)
+	.venv/bin/gcm show academic --out out/academic.png
+
+test: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(PY) -m ruff check . && $(PY) -m ruff format --check .
+
+clean:
+	rm -rf .venv out
