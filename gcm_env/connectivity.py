@@ -1,0 +1,516 @@
+"""Generalized connectivity: weights -> adjacency A -> Laplacian L -> lambda2, gradient, cost.
+
+Implements ``shared/spec/gcm-model.md`` sections 2-3 (after Robuffo Giordano et al., IJRR 2013,
+and Solana et al., MRS 2017). The closed forms marked **choice** in the spec are used with their
+defaults; every one is a field of :class:`~gcm_env.scenario.GCMParams`.
+
+One compiled kernel computes the weights for a batch of configurations with a bounding-box cull:
+an obstacle whose bounding box is farther than ``d_M`` from a robot leaves ``alpha_e`` saturated,
+and one farther than ``d_o_max`` from a link leaves ``gamma_b`` saturated, so exact distances are
+computed only where they change a weight. ``lambda2`` and the Fiedler vector come from a batched
+``numpy.linalg.eigh``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
+from numba import njit
+
+from gcm_env.geometry import ObstacleField, aabb_gap, point_closest, segment_closest
+from gcm_env.scenario import Bounds, GCMParams, Scenario
+
+_P = {f.name: i for i, f in enumerate(fields(GCMParams))}
+(
+    K_GA,
+    D1,
+    DMAX,
+    K_GB,
+    DO_MIN,
+    DO_MAX,
+    K_B,
+    D0,
+    SIGMA,
+    K_AR,
+    DXY_MIN,
+    DXY_MAX,
+    DZ_MIN,
+    DZ_MAX,
+    K_AE,
+    DM,
+    DMM,
+    C_MAX,
+    L2_MIN,
+    XI,
+) = range(len(_P))
+assert _P["xi"] == XI and _P["d_M"] == DMM
+
+
+# ----------------------------------------------------------------------------- ramps
+
+
+@njit(cache=True, inline="always")
+def _rise(x, a, b, k):
+    if x <= a:
+        return 0.0
+    if x >= b:
+        return k
+    return 0.5 * k * (1.0 - math.cos(math.pi * (x - a) / (b - a)))
+
+
+@njit(cache=True, inline="always")
+def _drise(x, a, b, k):
+    if x <= a or x >= b:
+        return 0.0
+    w = math.pi / (b - a)
+    return 0.5 * k * w * math.sin(w * (x - a))
+
+
+def rise(x: np.ndarray, a: float, b: float, k: float) -> np.ndarray:
+    """The C1 raised-cosine ramp from 0 (x <= a) to k (x >= b), elementwise."""
+    x = np.asarray(x, dtype=float)
+    s = np.clip((x - a) / (b - a), 0.0, 1.0)
+    return 0.5 * k * (1.0 - np.cos(np.pi * s))
+
+
+def fall(x: np.ndarray, a: float, b: float, k: float) -> np.ndarray:
+    """``k - rise(x; a, b, k)``."""
+    return k - rise(x, a, b, k)
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+@njit(cache=True, inline="always")
+def _pair_terms(prm, dx, dy, dz):
+    """Range, preferred-distance and robot-robot weights of one pair, and the raw distances."""
+    dxy = math.sqrt(dx * dx + dy * dy)
+    adz = abs(dz)
+    d = math.sqrt(dxy * dxy + dz * dz)
+    rxy = _rise(dxy, prm[DXY_MIN], prm[DXY_MAX], 1.0)
+    rz = _rise(adz, prm[DZ_MIN], prm[DZ_MAX], 1.0)
+    ar = prm[K_AR] * (1.0 - (1.0 - rxy) * (1.0 - rz))
+    ga = prm[K_GA] - _rise(d, prm[D1], prm[DMAX], prm[K_GA])
+    e = d - prm[D0]
+    be = prm[K_B] * math.exp(-e * e / (2.0 * prm[SIGMA] * prm[SIGMA]))
+    return ar, ga, be, d, dxy, adz, rxy, rz
+
+
+@njit(cache=True)
+def _link_clearance(kind, center, ext, rot, lo, hi, cap, pi, pj):
+    """min(cap, distance of the segment [pi, pj] to the nearest obstacle) and where it is.
+
+    Returns (d_o, k, t, ox, oy, oz) with k = -1 when no obstacle is closer than ``cap``.
+    """
+    best, kb, tb, bx, by, bz = cap, -1, 0.0, 0.0, 0.0, 0.0
+    ux, uy, uz = pj[0] - pi[0], pj[1] - pi[1], pj[2] - pi[2]
+    for k in range(kind.shape[0]):
+        if aabb_gap(lo[k], hi[k], pi[0], pi[1], pi[2], pj[0], pj[1], pj[2]) >= best:
+            continue
+        d, t, ox, oy, oz = segment_closest(
+            kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], pi[0], pi[1], pi[2], ux, uy, uz
+        )
+        if d < best:
+            best, kb, tb, bx, by, bz = d, k, t, ox, oy, oz
+    return best, kb, tb, bx, by, bz
+
+
+@njit(cache=True, inline="always")
+def _point_gap(lo, hi, p):
+    gx = max(lo[0] - p[0], p[0] - hi[0], 0.0)
+    gy = max(lo[1] - p[1], p[1] - hi[1], 0.0)
+    gz = max(lo[2] - p[2], p[2] - hi[2], 0.0)
+    return math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+@njit(cache=True)
+def _weights(
+    P, prm, kind, center, ext, rot, lo, hi, A, L, alpha, store, w_ga, w_gb, w_be, w_ar, w_ae
+):
+    """Adjacency A, Laplacian L and alpha for every configuration of P (B, N, 3).
+
+    When ``store`` is set, also the per-requirement weights (w_* arrays, else of size 0).
+    """
+    n_b, n = P.shape[0], P.shape[1]
+    n_k = kind.shape[0]
+    ga_ = np.empty((n, n))
+    be_ = np.empty((n, n))
+    for b in range(n_b):
+        p = P[b]
+        for i in range(n):
+            alpha[b, i] = 1.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                ar, ga, be, _, _, _, _, _ = _pair_terms(
+                    prm, p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+                )
+                alpha[b, i] *= ar
+                alpha[b, j] *= ar
+                ga_[i, j] = ga
+                be_[i, j] = be
+                if store:
+                    w_ar[b, i, j] = w_ar[b, j, i] = ar
+                    w_ga[b, i, j] = w_ga[b, j, i] = ga
+                    w_be[b, i, j] = w_be[b, j, i] = be
+        for i in range(n):
+            for k in range(n_k):
+                ae = prm[K_AE]
+                if _point_gap(lo[k], hi[k], p[i]) < prm[DMM]:
+                    d, _, _, _ = point_closest(
+                        kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
+                    )
+                    ae = _rise(d, prm[DM], prm[DMM], prm[K_AE])
+                alpha[b, i] *= ae
+                if store:
+                    w_ae[b, i, k] = ae
+        for i in range(n):
+            A[b, i, i] = 0.0
+            L[b, i, i] = 0.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                w = alpha[b, i] * alpha[b, j] * ga_[i, j] * be_[i, j]
+                if w != 0.0 or store:
+                    d_o = _link_clearance(kind, center, ext, rot, lo, hi, prm[DO_MAX], p[i], p[j])[
+                        0
+                    ]
+                    gb = _rise(d_o, prm[DO_MIN], prm[DO_MAX], prm[K_GB])
+                    w *= gb
+                    if store:
+                        w_gb[b, i, j] = w_gb[b, j, i] = gb
+                A[b, i, j] = A[b, j, i] = w
+                L[b, i, j] = L[b, j, i] = -w
+                L[b, i, i] += w
+                L[b, j, j] += w
+
+
+@njit(cache=True)
+def _gradient(P, V, prm, kind, center, ext, rot, lo, hi, G):
+    """G[b, k] = d lambda2 / d p_k by Hellmann-Feynman, V (B, N) the unit Fiedler vectors."""
+    n_b, n = P.shape[0], P.shape[1]
+    n_k = kind.shape[0]
+    alpha = np.empty(n)
+    dalpha_self = np.empty((n, 3))  # d alpha_i / d p_i
+    dar = np.zeros((n, n, 3))  # d alpha_r_ij / d p_i
+    ar_ = np.ones((n, n))
+    s_ = np.zeros((n, n))  # pair term ga * be * gb
+    ds_i = np.zeros((n, n, 3))  # d s_ij / d p_i (for i < j)
+    ds_j = np.zeros((n, n, 3))  # d s_ij / d p_j
+    for b in range(n_b):
+        p = P[b]
+        v = V[b]
+        for i in range(n):
+            alpha[i] = 1.0
+            dalpha_self[i, :] = 0.0
+        # 1. robot-robot factors and their derivatives (stored as sums of f'/f)
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+                ar, ga, be, d, dxy, adz, rxy, rz = _pair_terms(prm, dx, dy, dz)
+                ar_[i, j] = ar_[j, i] = ar
+                alpha[i] *= ar
+                alpha[j] *= ar
+                gxy = _drise(dxy, prm[DXY_MIN], prm[DXY_MAX], 1.0) * (1.0 - rz) * prm[K_AR]
+                gz = _drise(adz, prm[DZ_MIN], prm[DZ_MAX], 1.0) * (1.0 - rxy) * prm[K_AR]
+                g0 = gxy * dx / dxy if gxy != 0.0 else 0.0
+                g1 = gxy * dy / dxy if gxy != 0.0 else 0.0
+                g2 = gz * (1.0 if dz > 0 else -1.0) if gz != 0.0 else 0.0
+                dar[i, j, 0], dar[i, j, 1], dar[i, j, 2] = g0, g1, g2
+                dar[j, i, 0], dar[j, i, 1], dar[j, i, 2] = -g0, -g1, -g2
+                # pair term s_ij = ga * be * gb and its derivatives
+                s_[i, j] = 0.0
+                ds_i[i, j, :] = 0.0
+                ds_j[i, j, :] = 0.0
+                if ga == 0.0 or d == 0.0:
+                    continue
+                d_o, kb, t, ox, oy, oz = _link_clearance(
+                    kind, center, ext, rot, lo, hi, prm[DO_MAX], p[i], p[j]
+                )
+                gb = _rise(d_o, prm[DO_MIN], prm[DO_MAX], prm[K_GB])
+                s_[i, j] = ga * be * gb
+                dga = -_drise(d, prm[D1], prm[DMAX], prm[K_GA])
+                dbe = -be * (d - prm[D0]) / (prm[SIGMA] * prm[SIGMA])
+                radial = (dga * be + ga * dbe) * gb / d
+                for c in range(3):
+                    u = p[i, c] - p[j, c]
+                    ds_i[i, j, c] = radial * u
+                    ds_j[i, j, c] = -radial * u
+                dgb = _drise(d_o, prm[DO_MIN], prm[DO_MAX], prm[K_GB])
+                if kb >= 0 and dgb != 0.0:
+                    sx = p[i, 0] + t * (p[j, 0] - p[i, 0])
+                    sy = p[i, 1] + t * (p[j, 1] - p[i, 1])
+                    sz = p[i, 2] + t * (p[j, 2] - p[i, 2])
+                    f = ga * be * dgb / d_o
+                    ex, ey, ez = sx - ox, sy - oy, sz - oz
+                    ds_i[i, j, 0] += f * (1.0 - t) * ex
+                    ds_i[i, j, 1] += f * (1.0 - t) * ey
+                    ds_i[i, j, 2] += f * (1.0 - t) * ez
+                    ds_j[i, j, 0] += f * t * ex
+                    ds_j[i, j, 1] += f * t * ey
+                    ds_j[i, j, 2] += f * t * ez
+        # 2. robot-obstacle factors
+        for i in range(n):
+            for k in range(n_k):
+                if _point_gap(lo[k], hi[k], p[i]) >= prm[DMM]:
+                    alpha[i] *= prm[K_AE]
+                    continue
+                d, ox, oy, oz = point_closest(
+                    kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
+                )
+                ae = _rise(d, prm[DM], prm[DMM], prm[K_AE])
+                alpha[i] *= ae
+                dae = _drise(d, prm[DM], prm[DMM], prm[K_AE])
+                if dae != 0.0:
+                    dalpha_self[i, 0] += dae / ae * (p[i, 0] - ox) / d
+                    dalpha_self[i, 1] += dae / ae * (p[i, 1] - oy) / d
+                    dalpha_self[i, 2] += dae / ae * (p[i, 2] - oz) / d
+        for i in range(n):
+            for m in range(n):
+                if m != i and ar_[i, m] > 0.0:
+                    for c in range(3):
+                        dalpha_self[i, c] += dar[i, m, c] / ar_[i, m]
+        # 3. assemble: dA_ij = s (alpha_j dalpha_i + alpha_i dalpha_j) + alpha_i alpha_j ds
+        for k in range(n):
+            G[b, k, :] = 0.0
+        for i in range(n):
+            if alpha[i] == 0.0:
+                continue
+            # G_i = sum_j c_ij s_ij alpha_j ; d alpha_i / d p_k contributes G_i * d alpha_i
+            gi = 0.0
+            for j in range(n):
+                if j != i:
+                    s = s_[i, j] if i < j else s_[j, i]
+                    gi += (v[i] - v[j]) ** 2 * s * alpha[j]
+            if gi == 0.0:
+                continue
+            for c in range(3):
+                G[b, i, c] += gi * alpha[i] * dalpha_self[i, c]
+            for m in range(n):
+                if m != i and ar_[i, m] > 0.0:
+                    for c in range(3):  # d alpha_r_im / d p_m = -d alpha_r_im / d p_i
+                        G[b, m, c] -= gi * alpha[i] * dar[i, m, c] / ar_[i, m]
+        for i in range(n):
+            for j in range(i + 1, n):
+                w = (v[i] - v[j]) ** 2 * alpha[i] * alpha[j]
+                if w != 0.0:
+                    for c in range(3):
+                        G[b, i, c] += w * ds_i[i, j, c]
+                        G[b, j, c] += w * ds_j[i, j, c]
+
+
+# ----------------------------------------------------------------------------- model
+
+
+@dataclass
+class GCMEval:
+    """The model evaluated at a batch of configurations (leading shape ``...``)."""
+
+    lambda2: np.ndarray  # (...,)
+    cost: np.ndarray  # (...,)
+    adjacency: np.ndarray  # (..., N, N)
+    alpha: np.ndarray  # (..., N)
+    fiedler: np.ndarray  # (..., N) unit Fiedler vector
+    valid: np.ndarray  # (...,) bool
+    in_bounds: np.ndarray  # (...,) bool
+    weights: dict[str, np.ndarray] | None = (
+        None  # gamma_a, gamma_b, beta, alpha_r (..., N, N); alpha_e (..., N, K)
+    )
+
+
+def cost_from_lambda2(lam: np.ndarray, params: GCMParams) -> np.ndarray:
+    """The planning cost c(lambda2) of gcm-model.md section 3."""
+    lam = np.asarray(lam, dtype=float)
+    c = params.c_max * np.exp(params.xi * (params.lambda2_min - lam))
+    return np.where(lam < params.lambda2_min, params.c_max, c)
+
+
+class GCMModel:
+    """The generalized-connectivity model of one scenario.
+
+    Args:
+        params: the model's parameters.
+        field: the obstacles.
+        bounds: the workspace; configurations outside it are invalid (None: no bounds).
+    """
+
+    def __init__(
+        self, params: GCMParams, field: ObstacleField, bounds: Bounds | None = None
+    ) -> None:
+        self.params = params
+        self.field = field
+        self.bounds = bounds
+        self._prm = np.array(astuple(params), dtype=float)
+        self._packed = field.packed
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> GCMModel:
+        return cls(scenario.gcm, ObstacleField(scenario.obstacles), scenario.bounds)
+
+    # --------------------------------------------------------------- internals
+
+    @staticmethod
+    def _positions(q: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
+        q = np.asarray(q, dtype=float)
+        if q.ndim < 2 or q.shape[-1] not in (3, 4) or q.shape[-2] < 2:
+            raise ValueError(
+                f"configurations must have shape (..., N, 3 or 4) with N >= 2, got {q.shape}"
+            )
+        batch = q.shape[:-2]
+        p = np.ascontiguousarray(q[..., :3]).reshape((-1,) + q.shape[-2:-1] + (3,))
+        if not np.isfinite(p).all():
+            raise ValueError("configurations contain NaN or infinite positions")
+        return p, batch
+
+    def _laplacian(self, p: np.ndarray, store: bool = False):
+        n_b, n = p.shape[0], p.shape[1]
+        A = np.empty((n_b, n, n))
+        L = np.empty((n_b, n, n))
+        alpha = np.empty((n_b, n))
+        k = self.field.n_obstacles
+        shape_nn, shape_nk = ((n_b, n, n), (n_b, n, k)) if store else ((0, 0, 0), (0, 0, 0))
+        w = [np.ones(shape_nn) for _ in range(4)] + [np.ones(shape_nk)]
+        _weights(p, self._prm, *self._packed, A, L, alpha, store, *w)
+        weights = None
+        if store:
+            for arr in w[:4]:
+                idx = np.arange(n)
+                arr[:, idx, idx] = 0.0
+            weights = dict(
+                zip(("gamma_a", "gamma_b", "beta", "alpha_r", "alpha_e"), w, strict=True)
+            )
+        return A, L, alpha, weights
+
+    def _in_bounds(self, p: np.ndarray) -> np.ndarray:
+        if self.bounds is None:
+            return np.ones(p.shape[0], dtype=bool)
+        return self.bounds.contains(p).all(axis=-1)
+
+    # --------------------------------------------------------------- public
+
+    def evaluate(self, q: np.ndarray, *, need_weights: bool = False) -> GCMEval:
+        """Everything the model says about configurations ``q`` (..., N, 3 or 4)."""
+        p, batch = self._positions(q)
+        A, L, alpha, weights = self._laplacian(p, need_weights)
+        vals, vecs = np.linalg.eigh(L)
+        lam = np.maximum(vals[:, 1], 0.0)
+        cost = cost_from_lambda2(lam, self.params)
+        in_bounds = self._in_bounds(p)
+        valid = in_bounds & (lam >= self.params.lambda2_min) & (alpha > 0).all(axis=-1)
+        n = p.shape[1]
+        out = GCMEval(
+            lambda2=lam.reshape(batch),
+            cost=cost.reshape(batch),
+            adjacency=A.reshape(batch + (n, n)),
+            alpha=alpha.reshape(batch + (n,)),
+            fiedler=vecs[:, :, 1].reshape(batch + (n,)),
+            valid=valid.reshape(batch),
+            in_bounds=in_bounds.reshape(batch),
+        )
+        if weights is not None:
+            out.weights = {k: v.reshape(batch + v.shape[1:]) for k, v in weights.items()}
+        return out
+
+    def lambda2(self, q: np.ndarray) -> np.ndarray:
+        """lambda2 (...,) of configurations (..., N, 3 or 4)."""
+        p, batch = self._positions(q)
+        L = self._laplacian(p)[1]
+        return np.maximum(np.linalg.eigvalsh(L)[:, 1], 0.0).reshape(batch)
+
+    def cost(self, q: np.ndarray) -> np.ndarray:
+        """The planning cost c(lambda2(q)) (...,)."""
+        return cost_from_lambda2(self.lambda2(q), self.params)
+
+    def cost_and_validity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cost (...,) and validity (...,) in one pass (the planner's hot path)."""
+        p, batch = self._positions(q)
+        _, L, alpha, _ = self._laplacian(p)
+        lam = np.maximum(np.linalg.eigvalsh(L)[:, 1], 0.0)
+        valid = self._in_bounds(p) & (lam >= self.params.lambda2_min) & (alpha > 0).all(axis=-1)
+        return cost_from_lambda2(lam, self.params).reshape(batch), valid.reshape(batch)
+
+    def is_valid(self, q: np.ndarray) -> np.ndarray:
+        """In bounds, no hard requirement violated and lambda2 >= lambda2_min; bool (...)."""
+        return self.cost_and_validity(q)[1]
+
+    def gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """lambda2 (...,) and its analytic gradient d lambda2 / d p_k (..., N, 3).
+
+        Exact where lambda2 is a simple eigenvalue (Hellmann-Feynman).
+        """
+        p, batch = self._positions(q)
+        L = self._laplacian(p)[1]
+        vals, vecs = np.linalg.eigh(L)
+        v = np.ascontiguousarray(vecs[:, :, 1])
+        G = np.empty_like(p)
+        _gradient(p, v, self._prm, *self._packed, G)
+        return np.maximum(vals[:, 1], 0.0).reshape(batch), G.reshape(batch + p.shape[1:])
+
+    def explain_invalid(self, q: np.ndarray) -> str | None:
+        """Why one configuration (N, 3 or 4) is invalid (robot, obstacle or pair), or None."""
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2:
+            raise ValueError(f"explain_invalid takes one configuration (N, 3 or 4), got {q.shape}")
+        if not np.isfinite(q).all():
+            return "it contains NaN or infinite values"
+        prm = self.params
+        p = q[:, :3]
+        if self.bounds is not None:
+            for i, pi in enumerate(p):
+                if not self.bounds.contains(pi):
+                    return (
+                        f"robot {i} at {_fmt(pi)} is outside the bounds "
+                        f"{_fmt(self.bounds.lo)} to {_fmt(self.bounds.hi)}"
+                    )
+        d_obs = self.field.point_distances(p)
+        for i, k in zip(*np.nonzero(d_obs <= prm.d_m), strict=True):
+            o = self.field.obstacles[k]
+            return (
+                f"robot {i} at {_fmt(p[i])} is {d_obs[i, k]:.3f} m from obstacle {k} "
+                f"({type(o).__name__.lower()} at {_fmt(o.center)}), within d_m = {prm.d_m}"
+            )
+        n = len(p)
+        for i in range(n):
+            for j in range(i + 1, n):
+                dxy = float(np.hypot(*(p[i, :2] - p[j, :2])))
+                dz = abs(float(p[i, 2] - p[j, 2]))
+                if dxy <= prm.dxy_min and dz <= prm.dz_min:
+                    return (
+                        f"robots {i} and {j} are {dxy:.3f} m apart horizontally and {dz:.3f} m "
+                        f"vertically, inside the alpha cylinder (dxy_min = {prm.dxy_min}, "
+                        f"dz_min = {prm.dz_min})"
+                    )
+        ev = self.evaluate(q)
+        lam = float(ev.lambda2)
+        if lam >= prm.lambda2_min:
+            return None
+        groups = _components(ev.adjacency > 0)
+        if len(groups) > 1:
+            parts = " | ".join(",".join(str(i) for i in g) for g in groups)
+            why = f"the fleet is disconnected into groups of robots {parts}"
+        else:
+            why = "the links are too weak (range, line of sight or preferred distance)"
+        return f"lambda2 = {lam:.4f} is below lambda2_min = {prm.lambda2_min}: {why}"
+
+
+def _fmt(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:.3g}" for x in v) + ")"
+
+
+def _components(adj: np.ndarray) -> list[list[int]]:
+    n = adj.shape[0]
+    seen, groups = set(), []
+    for s in range(n):
+        if s in seen:
+            continue
+        stack, g = [s], []
+        seen.add(s)
+        while stack:
+            i = stack.pop()
+            g.append(i)
+            for j in np.flatnonzero(adj[i]):
+                if int(j) not in seen:
+                    seen.add(int(j))
+                    stack.append(int(j))
+        groups.append(sorted(g))
+    return groups
