@@ -22,6 +22,9 @@ from numba import njit
 from gcm_env.geometry import ObstacleField, aabb_gap, point_closest, segment_closest
 from gcm_env.scenario import Bounds, GCMParams, Scenario
 
+# Eigen-solver noise makes a disconnected graph's lambda2 about +-1e-16; snap it to exactly 0.
+_LAMBDA2_ZERO = 1e-12
+
 _P = {f.name: i for i, f in enumerate(fields(GCMParams))}
 (
     K_GA,
@@ -127,11 +130,31 @@ def _point_gap(lo, hi, p):
 
 @njit(cache=True)
 def _weights(
-    P, prm, kind, center, ext, rot, lo, hi, A, L, alpha, store, w_ga, w_gb, w_be, w_ar, w_ae
+    P,
+    prm,
+    kind,
+    center,
+    ext,
+    rot,
+    lo,
+    hi,
+    b_lo,
+    b_hi,
+    A,
+    L,
+    alpha,
+    ok,
+    store,
+    w_ga,
+    w_gb,
+    w_be,
+    w_ar,
+    w_ae,
 ):
     """Adjacency A, Laplacian L and alpha for every configuration of P (B, N, 3).
 
-    When ``store`` is set, also the per-requirement weights (w_* arrays, else of size 0).
+    ``ok[b]``: every robot inside [b_lo, b_hi] and every alpha_i > 0. When ``store`` is set,
+    also the per-requirement weights (w_* arrays, else of size 0).
     """
     n_b, n = P.shape[0], P.shape[1]
     n_k = kind.shape[0]
@@ -165,9 +188,15 @@ def _weights(
                 alpha[b, i] *= ae
                 if store:
                     w_ae[b, i, k] = ae
+        ok[b] = True
         for i in range(n):
             A[b, i, i] = 0.0
             L[b, i, i] = 0.0
+            if alpha[b, i] <= 0.0:
+                ok[b] = False
+            for c in range(3):
+                if p[i, c] < b_lo[c] or p[i, c] > b_hi[c]:
+                    ok[b] = False
         for i in range(n):
             for j in range(i + 1, n):
                 w = alpha[b, i] * alpha[b, j] * ga_[i, j] * be_[i, j]
@@ -342,6 +371,8 @@ class GCMModel:
         self.bounds = bounds
         self._prm = np.array(astuple(params), dtype=float)
         self._packed = field.packed
+        inf = np.full(3, np.inf)
+        self._box = (-inf, inf) if bounds is None else (bounds.lo, bounds.hi)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> GCMModel:
@@ -367,10 +398,11 @@ class GCMModel:
         A = np.empty((n_b, n, n))
         L = np.empty((n_b, n, n))
         alpha = np.empty((n_b, n))
+        ok = np.empty(n_b, dtype=np.bool_)
         k = self.field.n_obstacles
         shape_nn, shape_nk = ((n_b, n, n), (n_b, n, k)) if store else ((0, 0, 0), (0, 0, 0))
         w = [np.ones(shape_nn) for _ in range(4)] + [np.ones(shape_nk)]
-        _weights(p, self._prm, *self._packed, A, L, alpha, store, *w)
+        _weights(p, self._prm, *self._packed, *self._box, A, L, alpha, ok, store, *w)
         weights = None
         if store:
             for arr in w[:4]:
@@ -379,7 +411,7 @@ class GCMModel:
             weights = dict(
                 zip(("gamma_a", "gamma_b", "beta", "alpha_r", "alpha_e"), w, strict=True)
             )
-        return A, L, alpha, weights
+        return A, L, alpha, ok, weights
 
     def _in_bounds(self, p: np.ndarray) -> np.ndarray:
         if self.bounds is None:
@@ -391,12 +423,12 @@ class GCMModel:
     def evaluate(self, q: np.ndarray, *, need_weights: bool = False) -> GCMEval:
         """Everything the model says about configurations ``q`` (..., N, 3 or 4)."""
         p, batch = self._positions(q)
-        A, L, alpha, weights = self._laplacian(p, need_weights)
+        A, L, alpha, ok, weights = self._laplacian(p, need_weights)
         vals, vecs = np.linalg.eigh(L)
-        lam = np.maximum(vals[:, 1], 0.0)
+        lam = _snap(vals[:, 1])
         cost = cost_from_lambda2(lam, self.params)
         in_bounds = self._in_bounds(p)
-        valid = in_bounds & (lam >= self.params.lambda2_min) & (alpha > 0).all(axis=-1)
+        valid = ok & (lam >= self.params.lambda2_min)
         n = p.shape[1]
         out = GCMEval(
             lambda2=lam.reshape(batch),
@@ -415,7 +447,7 @@ class GCMModel:
         """lambda2 (...,) of configurations (..., N, 3 or 4)."""
         p, batch = self._positions(q)
         L = self._laplacian(p)[1]
-        return np.maximum(np.linalg.eigvalsh(L)[:, 1], 0.0).reshape(batch)
+        return _snap(np.linalg.eigvalsh(L)[:, 1]).reshape(batch)
 
     def cost(self, q: np.ndarray) -> np.ndarray:
         """The planning cost c(lambda2(q)) (...,)."""
@@ -424,9 +456,9 @@ class GCMModel:
     def cost_and_validity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cost (...,) and validity (...,) in one pass (the planner's hot path)."""
         p, batch = self._positions(q)
-        _, L, alpha, _ = self._laplacian(p)
-        lam = np.maximum(np.linalg.eigvalsh(L)[:, 1], 0.0)
-        valid = self._in_bounds(p) & (lam >= self.params.lambda2_min) & (alpha > 0).all(axis=-1)
+        _, L, _, ok, _ = self._laplacian(p)
+        lam = _snap(np.linalg.eigvalsh(L)[:, 1])
+        valid = ok & (lam >= self.params.lambda2_min)
         return cost_from_lambda2(lam, self.params).reshape(batch), valid.reshape(batch)
 
     def is_valid(self, q: np.ndarray) -> np.ndarray:
@@ -444,7 +476,7 @@ class GCMModel:
         v = np.ascontiguousarray(vecs[:, :, 1])
         G = np.empty_like(p)
         _gradient(p, v, self._prm, *self._packed, G)
-        return np.maximum(vals[:, 1], 0.0).reshape(batch), G.reshape(batch + p.shape[1:])
+        return _snap(vals[:, 1]).reshape(batch), G.reshape(batch + p.shape[1:])
 
     def explain_invalid(self, q: np.ndarray) -> str | None:
         """Why one configuration (N, 3 or 4) is invalid (robot, obstacle or pair), or None."""
@@ -491,6 +523,10 @@ class GCMModel:
         else:
             why = "the links are too weak (range, line of sight or preferred distance)"
         return f"lambda2 = {lam:.4f} is below lambda2_min = {prm.lambda2_min}: {why}"
+
+
+def _snap(lam: np.ndarray) -> np.ndarray:
+    return np.where(lam < _LAMBDA2_ZERO, 0.0, lam)
 
 
 def _fmt(v: np.ndarray) -> str:

@@ -24,7 +24,7 @@ from numba import njit
 from gcm_env.scenario import Box, Cylinder, Obstacle, Sphere
 
 BOX, CYLINDER, SPHERE = 0, 1, 2
-_BISECTION_STEPS = 40  # segment parameter resolved to 2**-40 of the segment
+_BISECTION_STEPS = 36  # segment parameter resolved to 2**-36 (distance is C1 at its minimum)
 
 
 # ----------------------------------------------------------------------------- kernels

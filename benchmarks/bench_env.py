@@ -1,0 +1,270 @@
+"""Environment throughput: gcm_env next to MPE2 and VMAS, in one run.
+
+Measures fleet-steps per second (one step of one whole fleet or one multi-agent env = 1) with
+random actions and a reset whenever an episode ends:
+
+1. the single Gymnasium env ``gcm_env/Academic-v0`` (4 robots) next to MPE2's ``simple_spread``
+   (PettingZoo parallel API, continuous actions, as many agents as our fleet, ``max_cycles``
+   equal to our ``max_episode_steps``). Target: at least 3x MPE2's rate.
+2. the native vector env ``gymnasium.make_vec("gcm_env/Academic-v0", num_envs=1024,
+   vectorization_mode="vector_entry_point")`` (autoreset) next to VMAS ``navigation`` (4 agents)
+   at 1024 envs on the CPU (torch), done envs reset with ``reset_at``. Target: at least VMAS's
+   rate.
+
+Each measurement runs a short warm-up, then steps for ``--seconds`` of wall time. The machine
+(platform, CPU, cores, load average, versions) is printed with the figures: the numbers are only
+comparable within one run. Peers that are not installed (``pip install -e ".[bench]"``) are
+reported as missing, not faked.
+
+Usage::
+
+    python benchmarks/bench_env.py [--seconds 5] [--num-envs 1024] [--json OUT.json]
+    python benchmarks/bench_env.py --profile   # cProfile of the single and vector envs
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import os
+import platform
+import pstats
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+ENV_ID = "gcm_env/Academic-v0"
+
+
+@dataclass
+class Result:
+    """One throughput figure."""
+
+    name: str
+    fleet_steps_per_s: float
+    steps: int  # calls to step()
+    fleets_per_step: int
+    seconds: float
+    note: str = ""
+
+
+def _timed(step: Callable[[], None], fleets: int, seconds: float, warmup: int) -> tuple[int, float]:
+    for _ in range(warmup):
+        step()
+    n, t0 = 0, time.perf_counter()
+    while True:
+        step()
+        n += 1
+        if n % 8 == 0 and time.perf_counter() - t0 >= seconds:
+            break
+    return n, time.perf_counter() - t0
+
+
+# ----------------------------------------------------------------------------- gcm_env
+
+
+def bench_gcm_single(seconds: float, seed: int = 0) -> tuple[Result, int]:
+    """Single env with random actions; returns the result and the env's max_episode_steps."""
+    import gymnasium as gym
+
+    import gcm_env  # noqa: F401  (registers the ids)
+
+    env = gym.make(ENV_ID)
+    max_steps = int(env.spec.max_episode_steps or 0) if env.spec else 0
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    sample, step, reset = env.action_space.sample, env.step, env.reset
+
+    def one() -> None:
+        _, _, terminated, truncated, _ = step(sample())
+        if terminated or truncated:
+            reset()
+
+    n, dt = _timed(one, 1, seconds, warmup=50)
+    env.close()
+    n_robots = env.unwrapped.scenario.n_robots
+    note = f"{n_robots} robots, max_episode_steps={max_steps}"
+    return Result(f"gcm_env {ENV_ID} (single)", n / dt, n, 1, dt, note), max_steps
+
+
+def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0) -> Result:
+    import gymnasium as gym
+
+    import gcm_env  # noqa: F401
+
+    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs.reset(seed=seed)
+    envs.action_space.seed(seed)
+    sample, step = envs.action_space.sample, envs.step
+
+    def one() -> None:
+        step(sample())  # autoreset inside the vector env
+
+    n, dt = _timed(one, num_envs, seconds, warmup=3)
+    envs.close()
+    return Result(f"gcm_env {ENV_ID} (vector)", n * num_envs / dt, n, num_envs, dt, "autoreset")
+
+
+# ----------------------------------------------------------------------------- peers
+
+
+def bench_mpe2(seconds: float, n_agents: int, max_cycles: int, seed: int = 0) -> Result:
+    from mpe2 import simple_spread_v3
+
+    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=max_cycles, continuous_actions=True)
+    env.reset(seed=seed)
+    spaces = {a: env.action_space(a) for a in env.possible_agents}
+    for i, s in enumerate(spaces.values()):
+        s.seed(seed + i)
+
+    def one() -> None:
+        env.step({a: spaces[a].sample() for a in env.agents})
+        if not env.agents:
+            env.reset()
+
+    n, dt = _timed(one, 1, seconds, warmup=50)
+    env.close()
+    note = f"N={n_agents} agents, continuous actions, max_cycles={max_cycles}"
+    return Result("MPE2 simple_spread_v3 (parallel)", n / dt, n, 1, dt, note)
+
+
+def bench_vmas(seconds: float, num_envs: int, seed: int = 0, threads: int = 0) -> Result:
+    import torch
+    import vmas
+
+    if threads > 0:
+        torch.set_num_threads(threads)
+    env = vmas.make_env(
+        "navigation", num_envs=num_envs, device="cpu", continuous_actions=True, seed=seed
+    )
+    env.reset()
+    gen = torch.Generator().manual_seed(seed)
+    shapes = [(num_envs, int(np.prod(s.shape))) for s in env.action_space]
+
+    def one() -> None:
+        actions = [torch.rand(s, generator=gen) * 2 - 1 for s in shapes]
+        _, _, dones, _ = env.step(actions)
+        if dones.any():
+            for i in torch.nonzero(dones).flatten().tolist():
+                env.reset_at(i)
+
+    n, dt = _timed(one, num_envs, seconds, warmup=3)
+    note = f"{env.n_agents} agents, device=cpu, torch threads={torch.get_num_threads()}"
+    return Result("VMAS navigation (vectorised)", n * num_envs / dt, n, num_envs, dt, note)
+
+
+def _try(fn: Callable[[], Result], name: str) -> Result:
+    try:
+        return fn()
+    except ImportError as e:
+        return Result(
+            name, float("nan"), 0, 0, 0.0, f"not installed ({e.name}): pip install -e '.[bench]'"
+        )
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def machine_info() -> dict[str, object]:
+    """Platform, CPU model, core count, load average and package versions."""
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = {}
+    for mod in ("numpy", "gymnasium", "pettingzoo", "pymunk", "mpe2", "vmas", "torch"):
+        try:
+            m = __import__(mod)
+            versions[mod] = str(getattr(m, "__version__", getattr(m, "version", "?")))
+        except ImportError:
+            versions[mod] = "missing"
+    return {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu": cpu,
+        "nproc": os.cpu_count(),
+        "loadavg": [round(x, 2) for x in os.getloadavg()],
+        "versions": versions,
+    }
+
+
+def _ratio(a: Result, b: Result) -> float:
+    return a.fleet_steps_per_s / b.fleet_steps_per_s if b.fleet_steps_per_s > 0 else float("nan")
+
+
+def _profile(seconds: float, num_envs: int) -> None:
+    for label, fn in (
+        ("single env", lambda: bench_gcm_single(seconds)),
+        ("vector env", lambda: bench_gcm_vector(seconds, num_envs)),
+    ):
+        prof = cProfile.Profile()
+        prof.enable()
+        fn()
+        prof.disable()
+        out = io.StringIO()
+        pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(25)
+        print(f"===== cProfile: {label} (sorted by own time) =====")
+        print(out.getvalue())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=5.0, help="wall time per measurement (s)")
+    ap.add_argument("--num-envs", type=int, default=1024, help="fleets in the vector benchmarks")
+    ap.add_argument(
+        "--torch-threads",
+        type=int,
+        default=0,
+        help="torch intra-op threads for VMAS (0: torch's default, one per core)",
+    )
+    ap.add_argument("--json", type=Path, default=None, help="also write the results here")
+    ap.add_argument("--profile", action="store_true", help="cProfile our envs instead")
+    args = ap.parse_args(argv)
+    if args.profile:
+        _profile(args.seconds, args.num_envs)
+        return 0
+
+    info = machine_info()
+    single, max_steps = bench_gcm_single(args.seconds)
+    n_robots = int(single.note.split()[0])
+    mpe = _try(lambda: bench_mpe2(args.seconds, n_robots, max_steps or 25), "MPE2 simple_spread_v3")
+    vec = bench_gcm_vector(args.seconds, args.num_envs)
+    vm = _try(
+        lambda: bench_vmas(args.seconds, args.num_envs, threads=args.torch_threads),
+        "VMAS navigation",
+    )
+    info["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
+
+    print("machine:", json.dumps(info))
+    print(f"{'environment':40s} {'fleet-steps/s':>14s} {'steps':>8s} {'fleets':>7s}  note")
+    for r in (single, mpe, vec, vm):
+        rate = f"{r.fleet_steps_per_s:14,.0f}"
+        print(f"{r.name:40s} {rate} {r.steps:8d} {r.fleets_per_step:7d}  {r.note}")
+    r1, r2 = _ratio(single, mpe), _ratio(vec, vm)
+    for label, r, target in (
+        ("single env / MPE2 simple_spread", r1, 3.0),
+        ("vector env / VMAS navigation", r2, 1.0),
+    ):
+        verdict = "met" if r >= target else "MISSED"
+        print(f"{label:32s} {r:6.2f}x  (target >= {target:g}x: {verdict})")
+    if args.json is not None:
+        payload = {"machine": info, "results": [asdict(r) for r in (single, mpe, vec, vm)],
+                   "ratios": {"single_vs_mpe2": r1, "vector_vs_vmas": r2}}  # fmt: skip
+        args.json.write_text(json.dumps(payload, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
