@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tempfile
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -17,7 +18,17 @@ from typing import Any
 import numpy as np
 import yaml
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+def _scenario_dir() -> Path:
+    # A checkout (or editable install) has scenarios/ beside the package; a wheel installs the
+    # same files under <prefix>/share/gcm-env/scenarios (pyproject's data-files).
+    here = Path(__file__).resolve().parent.parent / "scenarios"
+    if here.is_dir():
+        return here
+    return Path(sys.prefix) / "share" / "gcm-env" / "scenarios"
+
+
+SCENARIO_DIR = _scenario_dir()
 
 
 class ScenarioError(ValueError):
