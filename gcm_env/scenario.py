@@ -10,13 +10,14 @@ from __future__ import annotations
 import math
 import os
 import sys
-import tempfile
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+
+from gcm_env.atomic import atomic_write_text
 
 
 def _scenario_dir() -> Path:
@@ -393,6 +394,8 @@ def load_scenario(name_or_path: str | os.PathLike, *, check: bool = True) -> Sce
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:
         raise ScenarioError(f"{p}: not valid YAML: {e}") from None
+    if data is None:
+        raise ScenarioError(f"{p}: the file is empty")
     return scenario_from_dict(data, source=str(p), check=check)
 
 
@@ -440,20 +443,6 @@ def scenario_to_dict(s: Scenario) -> dict:
     if s.planar is not None:
         d["planar"] = {"height": s.planar.height}
     return d
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def save_scenario(s: Scenario, path: str | os.PathLike) -> None:
