@@ -4,21 +4,26 @@ Measures fleet-steps per second (one step of one whole fleet or one multi-agent 
 random actions and a reset whenever an episode ends:
 
 1. the single Gymnasium env ``gcm_env/Academic-v0`` (4 robots) next to MPE2's ``simple_spread``
-   (PettingZoo parallel API, continuous actions, as many agents as our fleet, ``max_cycles``
-   equal to our ``max_episode_steps``). Target: at least 3x MPE2's rate.
+   (PettingZoo parallel API, continuous actions), run twice: with as many agents as our fleet
+   and ``max_cycles`` equal to our ``max_episode_steps``, and at its defaults (N=3,
+   ``max_cycles=25``). Target: at least 3x the faster of the two.
 2. the native vector env ``gymnasium.make_vec("gcm_env/Academic-v0", num_envs=1024,
    vectorization_mode="vector_entry_point")`` (autoreset) next to VMAS ``navigation`` (4 agents)
-   at 1024 envs on the CPU (torch), done envs reset with ``reset_at``. Target: at least VMAS's
-   rate.
+   at 1024 envs on the CPU (torch), run with torch's default threads and with one thread (on a
+   shared machine the default often loses). VMAS envs only end when every agent reaches its
+   goal, which random actions never do, so VMAS pays no resets while ours do. Target: at least
+   the faster VMAS setting.
 
-Each measurement runs a short warm-up, then steps for ``--seconds`` of wall time. The machine
-(platform, CPU, cores, load average, versions) is printed with the figures: the numbers are only
-comparable within one run. Peers that are not installed (``pip install -e ".[bench]"``) are
-reported as missing, not faked.
+Random actions come from each env's own sampler (``action_space.sample()``; torch.rand for
+VMAS), as a random agent would draw them. Each measurement runs a short warm-up, then steps for
+``--seconds`` of wall time; ``--rounds`` interleaved rounds are run and each figure is the best
+of its rounds. The machine (platform, CPU, cores, load average, versions) is printed with the
+figures: the numbers are only comparable within one run. Peers that are not installed
+(``pip install -e ".[bench]"``) are reported as missing, not faked.
 
 Usage::
 
-    python benchmarks/bench_env.py [--seconds 5] [--num-envs 1024] [--json OUT.json]
+    python benchmarks/bench_env.py [--seconds 3] [--rounds 2] [--num-envs 1024] [--json OUT]
     python benchmarks/bench_env.py --profile   # cProfile of the single and vector envs
 """
 
@@ -71,8 +76,8 @@ def _timed(step: Callable[[], None], fleets: int, seconds: float, warmup: int) -
 # ----------------------------------------------------------------------------- gcm_env
 
 
-def bench_gcm_single(seconds: float, seed: int = 0) -> tuple[Result, int]:
-    """Single env with random actions; returns the result and the env's max_episode_steps."""
+def bench_gcm_single(seconds: float, seed: int = 0) -> tuple[Result, int, int]:
+    """Single env with random actions: the result, max_episode_steps and the fleet size."""
     import gymnasium as gym
 
     import gcm_env  # noqa: F401  (registers the ids)
@@ -92,7 +97,7 @@ def bench_gcm_single(seconds: float, seed: int = 0) -> tuple[Result, int]:
     env.close()
     n_robots = env.unwrapped.scenario.n_robots
     note = f"{n_robots} robots, max_episode_steps={max_steps}"
-    return Result(f"gcm_env {ENV_ID} (single)", n / dt, n, 1, dt, note), max_steps
+    return Result(f"gcm_env {ENV_ID} (single)", n / dt, n, 1, dt, note), max_steps, n_robots
 
 
 def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0) -> Result:
@@ -137,6 +142,7 @@ def bench_mpe2(seconds: float, n_agents: int, max_cycles: int, seed: int = 0) ->
 
 
 def bench_vmas(seconds: float, num_envs: int, seed: int = 0, threads: int = 0) -> Result:
+    """VMAS navigation on the CPU; ``threads`` > 0 sets torch's intra-op threads."""
     import torch
     import vmas
 
@@ -221,14 +227,9 @@ def _profile(seconds: float, num_envs: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seconds", type=float, default=5.0, help="wall time per measurement (s)")
+    ap.add_argument("--seconds", type=float, default=3.0, help="wall time per measurement (s)")
     ap.add_argument("--num-envs", type=int, default=1024, help="fleets in the vector benchmarks")
-    ap.add_argument(
-        "--torch-threads",
-        type=int,
-        default=0,
-        help="torch intra-op threads for VMAS (0: torch's default, one per core)",
-    )
+    ap.add_argument("--rounds", type=int, default=2, help="rounds; each figure is the best")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
     ap.add_argument("--profile", action="store_true", help="cProfile our envs instead")
     args = ap.parse_args(argv)
@@ -237,31 +238,57 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     info = machine_info()
-    single, max_steps = bench_gcm_single(args.seconds)
-    n_robots = int(single.note.split()[0])
-    mpe = _try(lambda: bench_mpe2(args.seconds, n_robots, max_steps or 25), "MPE2 simple_spread_v3")
-    vec = bench_gcm_vector(args.seconds, args.num_envs)
-    vm = _try(
-        lambda: bench_vmas(args.seconds, args.num_envs, threads=args.torch_threads),
-        "VMAS navigation",
-    )
+    secs, nenv = args.seconds, args.num_envs
+    _, max_steps, n_robots = bench_gcm_single(0.2)  # warm-up (numba compilation)
+    try:
+        import torch
+
+        threads = sorted({int(torch.get_num_threads()), 1}, reverse=True)
+    except ImportError:
+        threads = [1]
+    runs: dict[str, Callable[[], Result]] = {
+        "single": lambda: bench_gcm_single(secs)[0],
+        f"mpe2 N={n_robots}": lambda: bench_mpe2(secs, n_robots, max_steps or 25),
+        "mpe2 N=3": lambda: bench_mpe2(secs, 3, 25),  # simple_spread's defaults
+        "vector": lambda: bench_gcm_vector(secs, nenv),
+    }
+    for t in threads:  # torch's default (one per core) and a single thread
+        runs[f"vmas threads={t}"] = lambda t=t: bench_vmas(secs, nenv, threads=t)
+    best: dict[str, Result] = {}
+    for _ in range(max(1, args.rounds)):  # interleaved rounds, so load drift hits all alike
+        for key, fn in runs.items():
+            peer = key.split()[0]
+            r = _try(
+                fn, {"mpe2": "MPE2 simple_spread_v3", "vmas": "VMAS navigation"}.get(peer, key)
+            )
+            if key not in best or r.fleet_steps_per_s > best[key].fleet_steps_per_s:
+                best[key] = r
     info["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
 
     print("machine:", json.dumps(info))
+    print(f"best of {args.rounds} rounds of {secs:g} s each")
     print(f"{'environment':40s} {'fleet-steps/s':>14s} {'steps':>8s} {'fleets':>7s}  note")
-    for r in (single, mpe, vec, vm):
+    for r in best.values():
         rate = f"{r.fleet_steps_per_s:14,.0f}"
         print(f"{r.name:40s} {rate} {r.steps:8d} {r.fleets_per_step:7d}  {r.note}")
-    r1, r2 = _ratio(single, mpe), _ratio(vec, vm)
-    for label, r, target in (
-        ("single env / MPE2 simple_spread", r1, 3.0),
-        ("vector env / VMAS navigation", r2, 1.0),
+
+    def fastest(prefix: str) -> Result:
+        rs = [r for k, r in best.items() if k.startswith(prefix)]
+        return max(rs, key=lambda r: np.nan_to_num(r.fleet_steps_per_s, nan=-1.0))
+
+    ratios = {}
+    for label, ours, peer, target in (
+        ("single env / MPE2 simple_spread", best["single"], fastest("mpe2"), 3.0),
+        ("vector env / VMAS navigation", best["vector"], fastest("vmas"), 1.0),
     ):
+        r = _ratio(ours, peer)
+        ratios[label] = r
         verdict = "met" if r >= target else "MISSED"
-        print(f"{label:32s} {r:6.2f}x  (target >= {target:g}x: {verdict})")
+        print(f"{label:32s} {r:6.2f}x vs its fastest setting ({peer.note})")
+        print(f"{'':32s} target >= {target:g}x: {verdict}")
     if args.json is not None:
-        payload = {"machine": info, "results": [asdict(r) for r in (single, mpe, vec, vm)],
-                   "ratios": {"single_vs_mpe2": r1, "vector_vs_vmas": r2}}  # fmt: skip
+        payload = {"machine": info, "results": [asdict(r) for r in best.values()],
+                   "ratios": ratios}  # fmt: skip
         args.json.write_text(json.dumps(payload, indent=2))
     return 0
 

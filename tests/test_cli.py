@@ -394,7 +394,7 @@ def test_module_runs_as_subprocess(tmp_path):
 
 
 def test_show_output_has_usual_permissions(capsys, tmp_path):
-    from gcm_env.plotting import default_file_mode
+    from gcm_env.atomic import default_file_mode
 
     out = tmp_path / "o.png"
     assert main(["show", "open", "--out", str(out)]) == 0
