@@ -24,6 +24,8 @@ from gcm_env.scenario import Bounds, GCMParams, Scenario
 
 # Eigen-solver noise makes a disconnected graph's lambda2 about +-1e-16; snap it to exactly 0.
 _LAMBDA2_ZERO = 1e-12
+# Placeholders for the per-requirement weights when they are not asked for (never written).
+_NO_WEIGHTS = [np.ones((0, 0, 0))] * 5
 
 _P = {f.name: i for i, f in enumerate(fields(GCMParams))}
 (
@@ -144,6 +146,7 @@ def _weights(
     L,
     alpha,
     ok,
+    inb,
     store,
     w_ga,
     w_gb,
@@ -153,8 +156,8 @@ def _weights(
 ):
     """Adjacency A, Laplacian L and alpha for every configuration of P (B, N, 3).
 
-    ``ok[b]``: every robot inside [b_lo, b_hi] and every alpha_i > 0. When ``store`` is set,
-    also the per-requirement weights (w_* arrays, else of size 0).
+    ``inb[b]``: every robot inside [b_lo, b_hi]; ``ok[b]``: that and every alpha_i > 0. When
+    ``store`` is set, also the per-requirement weights (w_* arrays, else of size 0).
     """
     n_b, n = P.shape[0], P.shape[1]
     n_k = kind.shape[0]
@@ -189,6 +192,7 @@ def _weights(
                 if store:
                     w_ae[b, i, k] = ae
         ok[b] = True
+        inb[b] = True
         for i in range(n):
             A[b, i, i] = 0.0
             L[b, i, i] = 0.0
@@ -197,6 +201,7 @@ def _weights(
             for c in range(3):
                 if p[i, c] < b_lo[c] or p[i, c] > b_hi[c]:
                     ok[b] = False
+                    inb[b] = False
         for i in range(n):
             for j in range(i + 1, n):
                 w = alpha[b, i] * alpha[b, j] * ga_[i, j] * be_[i, j]
@@ -328,6 +333,81 @@ def _gradient(P, V, prm, kind, center, ext, rot, lo, hi, G):
                         G[b, j, c] += w * ds_j[i, j, c]
 
 
+@njit(cache=True)
+def _jacobi_fiedler(L, want_vec, vec):
+    """lambda2 of one symmetric matrix L (N, N) by cyclic Jacobi rotations; vec <- v2.
+
+    For the small Laplacians of a fleet this is several times quicker than a LAPACK call
+    through numpy, and as accurate (Jacobi is backward stable). L is overwritten.
+    """
+    n = L.shape[0]
+    V = np.eye(n)
+    for _ in range(60):
+        off = 0.0
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                off += L[p, q] * L[p, q]
+        scale = 0.0
+        for p in range(n):
+            scale += L[p, p] * L[p, p]
+        if off <= 1e-32 * scale or off < 1e-300:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = L[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (L[q, q] - L[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):
+                    akp, akq = L[k, p], L[k, q]
+                    L[k, p] = c * akp - s * akq
+                    L[k, q] = s * akp + c * akq
+                for k in range(n):
+                    apk, aqk = L[p, k], L[q, k]
+                    L[p, k] = c * apk - s * aqk
+                    L[q, k] = s * apk + c * aqk
+                if want_vec:
+                    for k in range(n):
+                        vkp, vkq = V[k, p], V[k, q]
+                        V[k, p] = c * vkp - s * vkq
+                        V[k, q] = s * vkp + c * vkq
+    # the second smallest diagonal entry
+    i1, i2 = -1, -1
+    for i in range(n):
+        if i1 < 0 or L[i, i] < L[i1, i1]:
+            i1, i2 = i, i1
+        elif i2 < 0 or L[i, i] < L[i2, i2]:
+            i2 = i
+    if want_vec:
+        for k in range(n):
+            vec[k] = V[k, i2]
+    return L[i2, i2]
+
+
+@njit(cache=True)
+def _spectrum(L, ok, prm, want_vec, lam, cost, valid, vec):
+    """lambda2 (snapped to 0 below _LAMBDA2_ZERO), cost, validity and v2 of each L (B, N, N)."""
+    work = np.empty_like(L[0])
+    for b in range(L.shape[0]):
+        work[:, :] = L[b]
+        x = _jacobi_fiedler(work, want_vec, vec[b])
+        x = 0.0 if x < _LAMBDA2_ZERO else x
+        lam[b] = x
+        cost[b] = (
+            prm[C_MAX] if x < prm[L2_MIN] else prm[C_MAX] * math.exp(prm[XI] * (prm[L2_MIN] - x))
+        )
+        valid[b] = ok[b] and x >= prm[L2_MIN]
+
+
+# Fleets up to this size use the compiled Jacobi solver, larger ones LAPACK.
+_JACOBI_MAX_N = 12
+
+
 # ----------------------------------------------------------------------------- model
 
 
@@ -399,10 +479,13 @@ class GCMModel:
         L = np.empty((n_b, n, n))
         alpha = np.empty((n_b, n))
         ok = np.empty(n_b, dtype=np.bool_)
+        inb = np.empty(n_b, dtype=np.bool_)
         k = self.field.n_obstacles
-        shape_nn, shape_nk = ((n_b, n, n), (n_b, n, k)) if store else ((0, 0, 0), (0, 0, 0))
-        w = [np.ones(shape_nn) for _ in range(4)] + [np.ones(shape_nk)]
-        _weights(p, self._prm, *self._packed, *self._box, A, L, alpha, ok, store, *w)
+        if store:
+            w = [np.ones((n_b, n, n)) for _ in range(4)] + [np.ones((n_b, n, k))]
+        else:
+            w = _NO_WEIGHTS
+        _weights(p, self._prm, *self._packed, *self._box, A, L, alpha, ok, inb, store, *w)
         weights = None
         if store:
             for arr in w[:4]:
@@ -411,31 +494,40 @@ class GCMModel:
             weights = dict(
                 zip(("gamma_a", "gamma_b", "beta", "alpha_r", "alpha_e"), w, strict=True)
             )
-        return A, L, alpha, ok, weights
+        return A, L, alpha, ok, inb, weights
 
-    def _in_bounds(self, p: np.ndarray) -> np.ndarray:
-        if self.bounds is None:
-            return np.ones(p.shape[0], dtype=bool)
-        return self.bounds.contains(p).all(axis=-1)
+    def _spectral(self, L: np.ndarray, ok: np.ndarray, want_vec: bool):
+        """(lambda2, cost, valid, fiedler or None), each with the batch as first axis."""
+        n_b, n = L.shape[0], L.shape[1]
+        if n <= _JACOBI_MAX_N:
+            lam, cost = np.empty(n_b), np.empty(n_b)
+            valid = np.empty(n_b, dtype=np.bool_)
+            vec = np.empty((n_b, n) if want_vec else (n_b, 0))
+            _spectrum(L, ok, self._prm, want_vec, lam, cost, valid, vec)
+            return lam, cost, valid, (vec if want_vec else None)
+        if want_vec:
+            vals, vecs = np.linalg.eigh(L)
+            vec = vecs[:, :, 1]
+        else:
+            vals, vec = np.linalg.eigvalsh(L), None
+        lam = _snap(vals[:, 1])
+        valid = ok & (lam >= self.params.lambda2_min)
+        return lam, cost_from_lambda2(lam, self.params), valid, vec
 
     # --------------------------------------------------------------- public
 
     def evaluate(self, q: np.ndarray, *, need_weights: bool = False) -> GCMEval:
         """Everything the model says about configurations ``q`` (..., N, 3 or 4)."""
         p, batch = self._positions(q)
-        A, L, alpha, ok, weights = self._laplacian(p, need_weights)
-        vals, vecs = np.linalg.eigh(L)
-        lam = _snap(vals[:, 1])
-        cost = cost_from_lambda2(lam, self.params)
-        in_bounds = self._in_bounds(p)
-        valid = ok & (lam >= self.params.lambda2_min)
+        A, L, alpha, ok, in_bounds, weights = self._laplacian(p, need_weights)
+        lam, cost, valid, vec = self._spectral(L, ok, True)
         n = p.shape[1]
         out = GCMEval(
             lambda2=lam.reshape(batch),
             cost=cost.reshape(batch),
             adjacency=A.reshape(batch + (n, n)),
             alpha=alpha.reshape(batch + (n,)),
-            fiedler=vecs[:, :, 1].reshape(batch + (n,)),
+            fiedler=vec.reshape(batch + (n,)),
             valid=valid.reshape(batch),
             in_bounds=in_bounds.reshape(batch),
         )
@@ -446,8 +538,8 @@ class GCMModel:
     def lambda2(self, q: np.ndarray) -> np.ndarray:
         """lambda2 (...,) of configurations (..., N, 3 or 4)."""
         p, batch = self._positions(q)
-        L = self._laplacian(p)[1]
-        return _snap(np.linalg.eigvalsh(L)[:, 1]).reshape(batch)
+        _, L, _, ok, _, _ = self._laplacian(p)
+        return self._spectral(L, ok, False)[0].reshape(batch)
 
     def cost(self, q: np.ndarray) -> np.ndarray:
         """The planning cost c(lambda2(q)) (...,)."""
@@ -456,10 +548,9 @@ class GCMModel:
     def cost_and_validity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cost (...,) and validity (...,) in one pass (the planner's hot path)."""
         p, batch = self._positions(q)
-        _, L, _, ok, _ = self._laplacian(p)
-        lam = _snap(np.linalg.eigvalsh(L)[:, 1])
-        valid = ok & (lam >= self.params.lambda2_min)
-        return cost_from_lambda2(lam, self.params).reshape(batch), valid.reshape(batch)
+        _, L, _, ok, _, _ = self._laplacian(p)
+        _, cost, valid, _ = self._spectral(L, ok, False)
+        return cost.reshape(batch), valid.reshape(batch)
 
     def is_valid(self, q: np.ndarray) -> np.ndarray:
         """In bounds, no hard requirement violated and lambda2 >= lambda2_min; bool (...)."""
@@ -471,12 +562,11 @@ class GCMModel:
         Exact where lambda2 is a simple eigenvalue (Hellmann-Feynman).
         """
         p, batch = self._positions(q)
-        L = self._laplacian(p)[1]
-        vals, vecs = np.linalg.eigh(L)
-        v = np.ascontiguousarray(vecs[:, :, 1])
+        _, L, _, ok, _, _ = self._laplacian(p)
+        lam, _, _, v = self._spectral(L, ok, True)
         G = np.empty_like(p)
-        _gradient(p, v, self._prm, *self._packed, G)
-        return _snap(vals[:, 1]).reshape(batch), G.reshape(batch + p.shape[1:])
+        _gradient(p, np.ascontiguousarray(v), self._prm, *self._packed, G)
+        return lam.reshape(batch), G.reshape(batch + p.shape[1:])
 
     def explain_invalid(self, q: np.ndarray) -> str | None:
         """Why one configuration (N, 3 or 4) is invalid (robot, obstacle or pair), or None."""

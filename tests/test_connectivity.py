@@ -229,3 +229,30 @@ def test_gradient_is_nonzero_for_robots_outside_the_pair():
     assert lam > 0
     np.testing.assert_allclose(grad, fd, atol=1e-5)
     assert np.abs(grad[2]).max() > 1e-3
+
+
+def test_compiled_spectrum_equals_lapack():
+    from gcm_env.connectivity import _jacobi_fiedler
+
+    rng = np.random.default_rng(0)
+    for n in (2, 3, 4, 5, 8, 12):
+        for _ in range(100):
+            a = rng.uniform(0, 1, (n, n)) * (rng.uniform(0, 1, (n, n)) < 0.6)
+            a = np.triu(a, 1)
+            a = a + a.T
+            lap = np.diag(a.sum(1)) - a
+            w, vecs = np.linalg.eigh(lap)
+            v = np.empty(n)
+            lam = _jacobi_fiedler(lap.copy(), True, v)
+            np.testing.assert_allclose(lam, w[1], atol=1e-12)
+            np.testing.assert_allclose(np.linalg.norm(v), 1.0, atol=1e-12)
+            np.testing.assert_allclose(lap @ v, lam * v, atol=1e-10)  # an eigenvector of lam
+
+
+def test_large_fleet_takes_the_lapack_path():
+    rng = np.random.default_rng(2)
+    q = rng.uniform(0, 6, (20, 3))
+    ev = FREE.evaluate(q)
+    lap = np.diag(ev.adjacency.sum(1)) - ev.adjacency
+    np.testing.assert_allclose(ev.lambda2, max(np.linalg.eigvalsh(lap)[1], 0), atol=1e-9)
+    np.testing.assert_allclose(FREE.cost(q), ev.cost)
