@@ -14,12 +14,15 @@ random actions and a reset whenever an episode ends:
    goal, which random actions never do, so VMAS pays no resets while ours do. Target: at least
    the faster VMAS setting.
 
-Random actions come from each env's own sampler (``action_space.sample()``; torch.rand for
-VMAS), as a random agent would draw them. Each measurement runs a short warm-up, then steps for
-``--seconds`` of wall time; ``--rounds`` interleaved rounds are run and each figure is the best
-of its rounds. The machine (platform, CPU, cores, load average, versions) is printed with the
-figures: the numbers are only comparable within one run. Peers that are not installed
-(``pip install -e ".[bench]"``) are reported as missing, not faked.
+Random actions are uniform in each action space. By default (``--sampler pool``) they are drawn
+up front from a seeded generator and cycled, so the figures measure the environments and not
+Gymnasium's ``Box.sample`` (about 30 us a call, once per agent for MPE2); ``--sampler space``
+calls ``action_space.sample()`` every step (torch.rand for VMAS), as a naive random agent does.
+Each measurement runs a short warm-up, then steps for ``--seconds`` of wall time; ``--rounds``
+interleaved rounds are run and each figure is the best of its rounds. The machine (platform,
+CPU, cores, load average, versions) is printed with the figures: the numbers are only comparable
+within one run. Peers that are not installed (``pip install -e ".[bench]"``) are reported as
+missing, not faked.
 
 Usage::
 
@@ -32,6 +35,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import itertools
 import json
 import os
 import platform
@@ -73,10 +77,26 @@ def _timed(step: Callable[[], None], fleets: int, seconds: float, warmup: int) -
     return n, time.perf_counter() - t0
 
 
+def _sampler(space, seed: int, sampler: str, pool: int = 256) -> Callable[[], np.ndarray]:
+    """Random actions from a Box ``space``: ``"space"`` calls ``space.sample()`` each time;
+    ``"pool"`` cycles through ``pool`` actions drawn up front (uniform in the bounds), so the
+    timing measures the env and not Gymnasium's sampler (~30 us a call)."""
+    if sampler == "space":
+        space.seed(seed)
+        return space.sample
+    rng = np.random.default_rng(seed)
+    low, high = np.broadcast_to(space.low, space.shape), np.broadcast_to(space.high, space.shape)
+    draws = rng.uniform(low, high, size=(pool,) + space.shape).astype(space.dtype)
+    it = itertools.cycle(list(draws))
+    return it.__next__
+
+
 # ----------------------------------------------------------------------------- gcm_env
 
 
-def bench_gcm_single(seconds: float, seed: int = 0) -> tuple[Result, int, int]:
+def bench_gcm_single(
+    seconds: float, seed: int = 0, sampler: str = "pool"
+) -> tuple[Result, int, int]:
     """Single env with random actions: the result, max_episode_steps and the fleet size."""
     import gymnasium as gym
 
@@ -85,8 +105,7 @@ def bench_gcm_single(seconds: float, seed: int = 0) -> tuple[Result, int, int]:
     env = gym.make(ENV_ID)
     max_steps = int(env.spec.max_episode_steps or 0) if env.spec else 0
     env.reset(seed=seed)
-    env.action_space.seed(seed)
-    sample, step, reset = env.action_space.sample, env.step, env.reset
+    sample, step, reset = _sampler(env.action_space, seed, sampler), env.step, env.reset
 
     def one() -> None:
         _, _, terminated, truncated, _ = step(sample())
@@ -100,15 +119,14 @@ def bench_gcm_single(seconds: float, seed: int = 0) -> tuple[Result, int, int]:
     return Result(f"gcm_env {ENV_ID} (single)", n / dt, n, 1, dt, note), max_steps, n_robots
 
 
-def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0) -> Result:
+def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0, sampler: str = "pool") -> Result:
     import gymnasium as gym
 
     import gcm_env  # noqa: F401
 
     envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
     envs.reset(seed=seed)
-    envs.action_space.seed(seed)
-    sample, step = envs.action_space.sample, envs.step
+    sample, step = _sampler(envs.action_space, seed, sampler, pool=16), envs.step
 
     def one() -> None:
         step(sample())  # autoreset inside the vector env
@@ -121,17 +139,20 @@ def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0) -> Result:
 # ----------------------------------------------------------------------------- peers
 
 
-def bench_mpe2(seconds: float, n_agents: int, max_cycles: int, seed: int = 0) -> Result:
+def bench_mpe2(
+    seconds: float, n_agents: int, max_cycles: int, seed: int = 0, sampler: str = "pool"
+) -> Result:
     from mpe2 import simple_spread_v3
 
     env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=max_cycles, continuous_actions=True)
     env.reset(seed=seed)
-    spaces = {a: env.action_space(a) for a in env.possible_agents}
-    for i, s in enumerate(spaces.values()):
-        s.seed(seed + i)
+    samplers = {
+        a: _sampler(env.action_space(a), seed + i, sampler)
+        for i, a in enumerate(env.possible_agents)
+    }
 
     def one() -> None:
-        env.step({a: spaces[a].sample() for a in env.agents})
+        env.step({a: samplers[a]() for a in env.agents})
         if not env.agents:
             env.reset()
 
@@ -141,7 +162,9 @@ def bench_mpe2(seconds: float, n_agents: int, max_cycles: int, seed: int = 0) ->
     return Result("MPE2 simple_spread_v3 (parallel)", n / dt, n, 1, dt, note)
 
 
-def bench_vmas(seconds: float, num_envs: int, seed: int = 0, threads: int = 0) -> Result:
+def bench_vmas(
+    seconds: float, num_envs: int, seed: int = 0, threads: int = 0, sampler: str = "pool"
+) -> Result:
     """VMAS navigation on the CPU; ``threads`` > 0 sets torch's intra-op threads."""
     import torch
     import vmas
@@ -155,9 +178,13 @@ def bench_vmas(seconds: float, num_envs: int, seed: int = 0, threads: int = 0) -
     gen = torch.Generator().manual_seed(seed)
     shapes = [(num_envs, int(np.prod(s.shape))) for s in env.action_space]
 
+    def draw() -> list:
+        return [torch.rand(s, generator=gen) * 2 - 1 for s in shapes]
+
+    pool = itertools.cycle([draw() for _ in range(16)]) if sampler == "pool" else None
+
     def one() -> None:
-        actions = [torch.rand(s, generator=gen) * 2 - 1 for s in shapes]
-        _, _, dones, _ = env.step(actions)
+        _, _, dones, _ = env.step(next(pool) if pool is not None else draw())
         if dones.any():
             for i in torch.nonzero(dones).flatten().tolist():
                 env.reset_at(i)
@@ -229,6 +256,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="wall time per measurement (s)")
     ap.add_argument("--num-envs", type=int, default=1024, help="fleets in the vector benchmarks")
+    ap.add_argument(
+        "--sampler",
+        choices=("pool", "space"),
+        default="pool",
+        help="random actions: a pool drawn up front (env cost only) or action_space.sample()",
+    )
     ap.add_argument("--rounds", type=int, default=2, help="rounds; each figure is the best")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
     ap.add_argument("--profile", action="store_true", help="cProfile our envs instead")
@@ -238,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     info = machine_info()
-    secs, nenv = args.seconds, args.num_envs
+    secs, nenv, smp = args.seconds, args.num_envs, args.sampler
     _, max_steps, n_robots = bench_gcm_single(0.2)  # warm-up (numba compilation)
     try:
         import torch
@@ -247,13 +280,13 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         threads = [1]
     runs: dict[str, Callable[[], Result]] = {
-        "single": lambda: bench_gcm_single(secs)[0],
-        f"mpe2 N={n_robots}": lambda: bench_mpe2(secs, n_robots, max_steps or 25),
-        "mpe2 N=3": lambda: bench_mpe2(secs, 3, 25),  # simple_spread's defaults
-        "vector": lambda: bench_gcm_vector(secs, nenv),
+        "single": lambda: bench_gcm_single(secs, sampler=smp)[0],
+        f"mpe2 N={n_robots}": lambda: bench_mpe2(secs, n_robots, max_steps or 25, sampler=smp),
+        "mpe2 N=3": lambda: bench_mpe2(secs, 3, 25, sampler=smp),  # simple_spread's defaults
+        "vector": lambda: bench_gcm_vector(secs, nenv, sampler=smp),
     }
     for t in threads:  # torch's default (one per core) and a single thread
-        runs[f"vmas threads={t}"] = lambda t=t: bench_vmas(secs, nenv, threads=t)
+        runs[f"vmas threads={t}"] = lambda t=t: bench_vmas(secs, nenv, threads=t, sampler=smp)
     best: dict[str, Result] = {}
     for _ in range(max(1, args.rounds)):  # interleaved rounds, so load drift hits all alike
         for key, fn in runs.items():
@@ -266,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     info["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
 
     print("machine:", json.dumps(info))
-    print(f"best of {args.rounds} rounds of {secs:g} s each")
+    print(f"best of {args.rounds} rounds of {secs:g} s each; random actions: {smp}")
     print(f"{'environment':40s} {'fleet-steps/s':>14s} {'steps':>8s} {'fleets':>7s}  note")
     for r in best.values():
         rate = f"{r.fleet_steps_per_s:14,.0f}"
@@ -287,6 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{label:32s} {r:6.2f}x vs its fastest setting ({peer.note})")
         print(f"{'':32s} target >= {target:g}x: {verdict}")
     if args.json is not None:
+        info["sampler"] = smp
         payload = {"machine": info, "results": [asdict(r) for r in best.values()],
                    "ratios": ratios}  # fmt: skip
         args.json.write_text(json.dumps(payload, indent=2))

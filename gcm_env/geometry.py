@@ -131,6 +131,21 @@ def _point_distances(points, kind, center, ext, rot, out_d, out_o):
 
 
 @njit(cache=True)
+def _min_distances(points, kind, center, ext, rot, lo, hi, out):
+    """Distance from each point to the nearest obstacle, skipping boxes that cannot be nearer."""
+    for m in range(points.shape[0]):
+        px, py, pz = points[m, 0], points[m, 1], points[m, 2]
+        best = np.inf
+        for k in range(kind.shape[0]):
+            if aabb_gap(lo[k], hi[k], px, py, pz, px, py, pz) >= best:
+                continue
+            d = point_closest(kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], px, py, pz)[0]
+            if d < best:
+                best = d
+        out[m] = best
+
+
+@njit(cache=True)
 def _segment_distances(a, b, kind, center, ext, rot, out_d, out_t, out_o):
     for m in range(a.shape[0]):
         ux, uy, uz = b[m, 0] - a[m, 0], b[m, 1] - a[m, 1], b[m, 2] - a[m, 2]
@@ -309,10 +324,13 @@ class ObstacleField:
 
     def min_clearance(self, points: np.ndarray) -> np.ndarray:
         """Distance (...,) from each point (..., 3) to the nearest obstacle (inf if none)."""
-        d = self.point_distances(points)
-        if self.n_obstacles == 0:
-            return np.full(d.shape[:-1], np.inf)
-        return d.min(axis=-1)
+        p = np.ascontiguousarray(points, dtype=float)
+        flat = p.reshape(-1, 3)
+        out = np.empty(flat.shape[0])
+        _min_distances(
+            flat, self.kind, self.center, self.ext, self.rot, self.aabb_lo, self.aabb_hi, out
+        )
+        return out.reshape(p.shape[:-1])
 
     def segment_closest(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
         """Segment [a, b] (..., 3) to every obstacle.

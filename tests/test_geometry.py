@@ -108,3 +108,9 @@ def test_empty_field():
     assert f.point_distances(np.zeros((5, 3))).shape == (5, 0)
     assert np.isinf(f.min_clearance(np.zeros((5, 3)))).all()
     assert (f.ray_distances(np.zeros((2, 3)), np.eye(3), 4.0) == 4.0).all()
+
+
+def test_min_clearance_is_the_minimum_distance(field):
+    pts = np.random.default_rng(8).uniform(-1, 5, (500, 3))
+    np.testing.assert_allclose(field.min_clearance(pts), field.point_distances(pts).min(axis=1))
+    assert field.min_clearance(pts.reshape(50, 10, 3)).shape == (50, 10)

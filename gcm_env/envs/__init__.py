@@ -1,0 +1,37 @@
+"""RL adapters over the GCM world: Gymnasium, PettingZoo and a native vector env.
+
+* :class:`~gcm_env.envs.gym_env.GCMEnv`: ``gymnasium.Env``, one fleet, centralised observation.
+* :class:`~gcm_env.envs.parallel_env.GCMParallelEnv`: PettingZoo ``ParallelEnv``, one agent per
+  robot.
+* :class:`~gcm_env.envs.vector_env.GCMVectorEnv`: ``gymnasium.vector.VectorEnv`` stepping many
+  kinematic fleets at once.
+
+The classes load on first use, so importing this package stays cheap.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from gcm_env.envs.registration import ENV_IDS, register_envs
+
+if TYPE_CHECKING:
+    from gcm_env.envs.gym_env import GCMEnv
+    from gcm_env.envs.parallel_env import GCMParallelEnv
+    from gcm_env.envs.vector_env import GCMVectorEnv
+
+__all__ = ["ENV_IDS", "GCMEnv", "GCMParallelEnv", "GCMVectorEnv", "register_envs"]
+
+_LAZY = {
+    "GCMEnv": "gcm_env.envs.gym_env",
+    "GCMParallelEnv": "gcm_env.envs.parallel_env",
+    "GCMVectorEnv": "gcm_env.envs.vector_env",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'gcm_env.envs' has no attribute {name!r}")

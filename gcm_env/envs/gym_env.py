@@ -1,0 +1,260 @@
+"""Gymnasium adapter: one fleet, centralised observation, one flat action."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from gcm_env.envs.common import (
+    FleetSim,
+    ScenarioGenerator,
+    ScenarioLike,
+    resolve_generator,
+    resolve_scenario,
+    resolve_task_config,
+)
+from gcm_env.task import TaskConfig
+
+__all__ = ["GCMEnv"]
+
+
+class GCMEnv(gym.Env):
+    """A robot fleet reaching a goal formation while keeping generalized connectivity.
+
+    ## Description
+
+    N robots (quadrotors, or ground robots with ``dynamics="planar"``) start in a formation and
+    must reach a goal formation through a scenario's obstacles, while the fleet's graph stays
+    connected under the generalized-connectivity model (GCM) of Solana et al. (MRS 2017): every
+    pair of robots is linked with a weight that falls with distance, loss of line of sight and
+    departure from a preferred distance, and drops to zero for a robot that comes too close to
+    an obstacle or to another robot. The algebraic connectivity ``lambda2`` of that weighted
+    graph gives the cost ``c(lambda2) = c_max * exp(xi * (lambda2_min - lambda2))`` (``c_max``
+    below ``lambda2_min``).
+
+    ## Action space
+
+    ``Box(-1, 1, (N * action_dim,), float32)``, robot-major (robot 0's command first; an array
+    of shape ``(N, action_dim)`` is accepted too). Values outside [-1, 1] are clipped; NaN, inf
+    or a wrong shape raise ``ValueError``.
+
+    | dynamics | action_dim | command of one robot, each scaled from [-1, 1] |
+    |---|---|---|
+    | ``kinematic3d`` | 4 | ``vx, vy, vz`` (world frame), ``yaw_rate`` |
+    | ``planar``, ``drive="holonomic"`` | 3 | ``vx, vy`` (world frame), ``yaw_rate`` |
+    | ``planar``, ``drive="diff_drive"`` | 2 | forward speed ``v``, ``yaw_rate`` |
+
+    Velocities scale by ``v_max`` (the norm is capped at ``v_max``), yaw rates by
+    ``yaw_rate_max``; the dynamics limit the acceleration (``a_max``, 1 m/s^2 for
+    ``kinematic3d``).
+
+    ## Observation space
+
+    ``Box(-1, 1, (obs_dim,), float32)``, ``obs_dim = (12 + R) N + 2 N (N - 1) + 1``
+    (129 for 4 robots and R = 14 rays); never NaN or infinite. ``extent`` is the size of the
+    bounds box per axis; pairs ``i < j`` in row-major order.
+
+    | slice | length | content |
+    |---|---|---|
+    | goal_offset | 3N | ``(goal_i - p_i) / extent`` |
+    | position | 3N | ``2 (p_i - bounds.min) / extent - 1`` |
+    | velocity | 3N | ``v_i / v_max`` |
+    | yaw_sin_cos | 2N | ``sin(yaw_i), cos(yaw_i)`` |
+    | pair_offset | 3N(N-1)/2 | ``(p_j - p_i) / extent``, ``i < j`` |
+    | rays | RN | range readings ``/ ray_range`` (1: nothing within range), robot-major |
+    | alpha | N | per-robot hard-requirement weight ``alpha_i`` (0: violation) |
+    | lambda2 | 1 | ``lambda2 / N`` |
+    | adjacency | N(N-1)/2 | GCM link weights ``A_ij``, ``i < j`` |
+
+    The range sensor reads the distance to the first obstacle or bounds wall along R = 14
+    fixed world-frame directions (the 6 axes, then the 8 cube diagonals), capped at
+    ``ray_range`` (2 m).
+
+    ## Rewards
+
+    Per step, with the weights of :class:`~gcm_env.task.TaskConfig` (``task_config``)::
+
+        - w_cost * c(lambda2) / c_max            (w_cost = 1)
+        + w_progress * (d_prev - d)              (w_progress = 10; d = mean robot-goal distance, m)
+        - w_action * mean_i |a_i|^2              (w_action = 0.01)
+        + success_bonus on success               (10)
+        - violation_penalty on a violation       (10)
+
+    ## Starting state
+
+    The scenario's start formation, at rest; with ``start_noise > 0`` Gaussian noise of that
+    standard deviation (m on x, y, z; rad on yaw; no z noise for planar robots) from
+    ``self.np_random``, redrawn until no hard requirement is violated.
+    ``reset(options={"start": q0})`` starts from ``q0`` ``(N, 4)`` instead.
+
+    ## Episode end
+
+    * Termination, violation (with the penalty): a robot within ``d_m`` of an obstacle
+      (``"obstacle"``); two robots closer than ``dxy_min`` horizontally and ``dz_min``
+      vertically (``"robot_collision"``); a robot out of the bounds (``"out_of_bounds"``);
+      with ``terminate_on_low_lambda2=True`` also ``lambda2 < lambda2_min``
+      (``"low_connectivity"``).
+    * Termination, success (with the bonus): every robot within ``goal_tolerance`` (0.3 m) of
+      its goal position (``"success"``).
+    * Truncation: the registry's ``max_episode_steps`` (300 for Academic, 600 for Forest).
+
+    ``info`` holds ``lambda2``, ``cost``, ``adjacency`` (N, N), ``alpha`` (N,),
+    ``min_clearance`` (m), ``goal_distance`` (m), ``is_success`` and ``termination_cause``
+    (``""`` while the episode runs).
+
+    ## Arguments
+
+    ```python
+    gymnasium.make("gcm_env/Academic-v0")       # also Forest-v0, RandomForest-v0, Open-v0,
+                                                # PlanarAcademic-v0, PlanarAcademicDiffDrive-v0,
+                                                # PlanarWarehouse-v0
+    gymnasium.make("gcm_env/GCM-v0", scenario="path/to/my.yaml", dynamics="kinematic3d")
+    ```
+
+    * ``scenario``: a shipped scenario name, a YAML path or a :class:`~gcm_env.scenario.Scenario`.
+    * ``dynamics``: ``"kinematic3d"`` (default) or ``"planar"`` (pymunk ground robots).
+    * ``drive``: ``"holonomic"`` (default) or ``"diff_drive"`` (planar only).
+    * ``dt``: control step, s (0.1). ``v_max``: speed scale, m/s (1). ``yaw_rate_max``: rad/s (1).
+    * ``dynamics_kwargs``: further arguments of the dynamics (e.g. ``a_max``, ``robot_radius``).
+    * ``task_config``: a :class:`~gcm_env.task.TaskConfig` or a dict of its fields.
+    * ``start_noise``: standard deviation of the start noise (0).
+    * ``scenario_generator``: ``"forest"`` or a callable ``f(rng, **generator_kwargs)``
+      returning a new scenario at every reset (from ``self.np_random``); the robot count must
+      not change. ``generator_kwargs``: its arguments.
+    * ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_size``: (width, height) pixels.
+
+    ## Version history
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scenario: ScenarioLike = "academic",
+        *,
+        dynamics: str = "kinematic3d",
+        drive: str = "holonomic",
+        dt: float = 0.1,
+        v_max: float = 1.0,
+        yaw_rate_max: float = 1.0,
+        dynamics_kwargs: Mapping[str, Any] | None = None,
+        task_config: TaskConfig | Mapping[str, Any] | None = None,
+        start_noise: float = 0.0,
+        scenario_generator: str | ScenarioGenerator | None = None,
+        generator_kwargs: Mapping[str, Any] | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (640, 480),
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        if not (np.isfinite(start_noise) and start_noise >= 0):
+            raise ValueError(f"start_noise must be finite and >= 0, got {start_noise!r}")
+        self.render_mode = render_mode
+        self.render_size = (int(render_size[0]), int(render_size[1]))
+        self.start_noise = float(start_noise)
+        self._generator = resolve_generator(scenario_generator)
+        self._generator_kwargs = dict(generator_kwargs or {})
+        self._sim_kwargs = dict(
+            dynamics=dynamics,
+            dt=float(dt),
+            v_max=float(v_max),
+            yaw_rate_max=float(yaw_rate_max),
+            drive=drive,
+            dynamics_kwargs=dict(dynamics_kwargs or {}),
+            task_config=resolve_task_config(task_config),
+        )
+        if self._generator is not None:
+            # A first scenario to size the spaces; reset() draws a new one from np_random.
+            scenario = self._generator(np.random.default_rng(0), **self._generator_kwargs)
+        self._sim = FleetSim(resolve_scenario(scenario), **self._sim_kwargs)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
+        task = self._sim.task
+        n_act = self._sim.n_robots * self._sim.action_dim
+        self.action_space = spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
+        self.observation_space = spaces.Box(-1.0, 1.0, (task.obs_dim,), dtype=np.float32)
+        self._renderer = None
+        self._steps = 0
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def scenario(self):
+        """The current scenario (a new one after each reset with a generator)."""
+        return self._sim.scenario
+
+    @property
+    def sim(self) -> FleetSim:
+        """The fleet simulation (dynamics, world, task) behind the env."""
+        return self._sim
+
+    # ------------------------------------------------------------------ API
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = dict(options or {})
+        start = options.pop("start", None)
+        if options:
+            gym.logger.warn(f"ignoring unknown reset options {sorted(options)}; known: ['start']")
+        if self._generator is not None:
+            scenario = self._generator(self.np_random, **self._generator_kwargs)
+            if scenario.n_robots != self._sim.n_robots:
+                raise ValueError(
+                    f"the generator made {scenario.n_robots} robots, the env has "
+                    f"{self._sim.n_robots}; pass a fixed robot count in generator_kwargs"
+                )
+            self._sim = FleetSim(scenario, **self._sim_kwargs)
+            if self._renderer is not None:
+                self._renderer.set_scenario(scenario)
+        state = self._sim.reset(self.np_random, start_noise=self.start_noise, start=start)
+        self._steps = 0
+        if self.render_mode == "human":
+            self.render()
+        return self._sim.task.observe(state), self._sim.task.info(state)
+
+    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        state, out = self._sim.step(action)
+        self._steps += 1
+        obs = self._sim.task.observe(state)
+        info = self._sim.task.info(state, out)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(out.reward), bool(out.terminated), False, info
+
+    def render(self) -> np.ndarray | None:
+        """Draw the fleet (``rgb_array``: an (H, W, 3) uint8 frame; ``human``: a window)."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or "
+                "'human' to gymnasium.make"
+            )
+            return None
+        state = self._sim.state
+        if state is None:
+            raise RuntimeError("call reset() before render()")
+        if self._renderer is None:
+            try:
+                from gcm_env.render import Renderer
+            except ImportError as e:  # pragma: no cover - matplotlib is a dependency
+                raise ImportError("rendering needs matplotlib: pip install matplotlib") from e
+            fps = self.metadata["render_fps"] if self.render_mode == "human" else 0.0
+            self._renderer = Renderer(
+                self.scenario, width=self.render_size[0], height=self.render_size[1], fps=fps
+            )
+        title = f"{self.scenario.name}  step {self._steps}"
+        return self._renderer.render(state.q, state.adjacency, mode=self.render_mode, title=title)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

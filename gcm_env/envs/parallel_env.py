@@ -1,0 +1,300 @@
+"""PettingZoo adapter: one agent per robot, decentralised observations, a shared team reward.
+
+This module follows PettingZoo's environment-module convention, so it can be used like
+``pettingzoo.mpe.simple_spread_v3``: :func:`parallel_env` makes the ``ParallelEnv``,
+:func:`env` the AEC env (through ``parallel_to_aec``) and :func:`raw_env` is an alias of
+:func:`parallel_env`. ``gcm_env.parallel_env(...)`` and ``gcm_env.env(...)`` are the same.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from gymnasium import logger, spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from gcm_env.envs.common import (
+    FleetSim,
+    ScenarioGenerator,
+    ScenarioLike,
+    resolve_generator,
+    resolve_scenario,
+    resolve_task_config,
+)
+from gcm_env.task import TaskConfig
+
+__all__ = ["GCMParallelEnv", "env", "parallel_env", "raw_env"]
+
+
+class GCMParallelEnv(ParallelEnv):
+    """The GCM formation task as a PettingZoo ``ParallelEnv``: agent ``"robot_i"`` is robot i.
+
+    The world, reward and termination are those of :class:`~gcm_env.envs.gym_env.GCMEnv`
+    (see its docstring and :mod:`gcm_env.task`); only the interface differs.
+
+    ## Agents, actions
+
+    ``possible_agents = ["robot_0", ..., "robot_{N-1}"]``. Each agent's action space is
+    ``Box(-1, 1, (action_dim,), float32)``: ``(vx, vy, vz, yaw_rate)`` for ``kinematic3d``,
+    ``(vx, vy, yaw_rate)`` or ``(v, yaw_rate)`` for ``planar`` (holonomic / diff drive). Every
+    live agent must act at every step; a missing agent, NaN, inf or a wrong shape raise
+    ``ValueError``.
+
+    ## Observations
+
+    Each agent sees ``Box(-1, 1, (agent_obs_dim,), float32)``, ``agent_obs_dim = 13 + R +
+    5 (N - 1)`` (42 for 4 robots and R = 14 rays):
+
+    | slice | length | content |
+    |---|---|---|
+    | goal_offset | 3 | ``(goal_i - p_i) / extent`` |
+    | position | 3 | ``2 (p_i - bounds.min) / extent - 1`` |
+    | velocity | 3 | ``v_i / v_max`` |
+    | yaw_sin_cos | 2 | ``sin(yaw_i), cos(yaw_i)`` |
+    | rays | R | its range readings ``/ ray_range`` |
+    | alpha | 1 | its own hard-requirement weight ``alpha_i`` |
+    | lambda2 | 1 | the team's ``lambda2 / N`` |
+    | neighbours | 5(N-1) | per other robot j: ``(p_j - p_i) / D`` (3), ``A_ij`` (1), mask (1) |
+
+    Neighbour slots follow the robot index order (robot i's own slot left out); a robot farther
+    than the neighbour range ``D`` (the scenario's communication range) fills its slot with
+    zeros, mask 0.
+
+    ``state()`` returns the centralised observation of ``GCMEnv`` (``state_space``), for
+    centralised critics.
+
+    ## Rewards, episode end
+
+    The team reward of ``GCMEnv`` is given to every agent (the GCM cost, the progress and the
+    success are team quantities; the action penalty is the fleet's mean). The episode ends
+    for all agents together: ``terminations`` on a violation or success (the cause in
+    ``infos[agent]["termination_cause"]``), ``truncations`` after ``max_cycles`` steps. Each
+    agent's info is the team info of ``GCMEnv`` plus ``"robot_alpha"``, its own ``alpha_i``.
+
+    ## Arguments
+
+    ``scenario``, ``dynamics``, ``drive``, ``dt``, ``v_max``, ``yaw_rate_max``,
+    ``dynamics_kwargs``, ``task_config``, ``start_noise``, ``scenario_generator``,
+    ``generator_kwargs``, ``render_mode``, ``render_size`` as in ``GCMEnv``; ``max_cycles``:
+    steps before truncation (300).
+
+    Also registered in PettingZoo's registry under the Gymnasium ids:
+    ``pettingzoo.make("parallel", "gcm_env/Academic-v0")`` (after ``import gcm_env``).
+
+    ## Version history
+
+    * v0: initial release (``metadata["name"] = "gcm_fleet_v0"``).
+    """
+
+    metadata = {
+        "render_modes": ["human", "rgb_array"],
+        "name": "gcm_fleet_v0",
+        "is_parallelizable": True,
+        "render_fps": 10,
+    }
+
+    def __init__(
+        self,
+        scenario: ScenarioLike = "academic",
+        *,
+        dynamics: str = "kinematic3d",
+        drive: str = "holonomic",
+        dt: float = 0.1,
+        v_max: float = 1.0,
+        yaw_rate_max: float = 1.0,
+        dynamics_kwargs: Mapping[str, Any] | None = None,
+        task_config: TaskConfig | Mapping[str, Any] | None = None,
+        start_noise: float = 0.0,
+        scenario_generator: str | ScenarioGenerator | None = None,
+        generator_kwargs: Mapping[str, Any] | None = None,
+        max_cycles: int = 300,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (640, 480),
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        if int(max_cycles) < 1:
+            raise ValueError(f"max_cycles must be >= 1, got {max_cycles!r}")
+        if not (np.isfinite(start_noise) and start_noise >= 0):
+            raise ValueError(f"start_noise must be finite and >= 0, got {start_noise!r}")
+        self._generator = resolve_generator(scenario_generator)
+        self._generator_kwargs = dict(generator_kwargs or {})
+        self._sim_kwargs = dict(
+            dynamics=dynamics,
+            dt=float(dt),
+            v_max=float(v_max),
+            yaw_rate_max=float(yaw_rate_max),
+            drive=drive,
+            dynamics_kwargs=dict(dynamics_kwargs or {}),
+            task_config=resolve_task_config(task_config),
+        )
+        if self._generator is not None:
+            # A first scenario to size the spaces; reset() draws a new one.
+            scenario = self._generator(np.random.default_rng(0), **self._generator_kwargs)
+        self._sim = FleetSim(resolve_scenario(scenario), **self._sim_kwargs)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
+        self.max_cycles = int(max_cycles)
+        self.start_noise = float(start_noise)
+        self.render_mode = render_mode
+        self.render_size = (int(render_size[0]), int(render_size[1]))
+        n = self._sim.n_robots
+        self.possible_agents = [f"robot_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        task = self._sim.task
+        self._obs_space = spaces.Box(-1.0, 1.0, (task.agent_obs_dim,), dtype=np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, (self._sim.action_dim,), dtype=np.float32)
+        self.state_space = spaces.Box(-1.0, 1.0, (task.obs_dim,), dtype=np.float32)
+        self._np_random, _ = seeding.np_random(None)
+        self._steps = 0
+        self._renderer = None
+
+    # ------------------------------------------------------------------ spaces
+
+    @functools.cache  # noqa: B019 - one space object per agent, as PettingZoo asks
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._obs_space
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._act_space
+
+    def _check_agent(self, agent: str) -> None:
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+
+    @property
+    def sim(self) -> FleetSim:
+        """The fleet simulation (dynamics, world, task) behind the env."""
+        return self._sim
+
+    # ------------------------------------------------------------------ API
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        if seed is not None:
+            self._np_random, _ = seeding.np_random(seed)
+        options = dict(options or {})
+        start = options.pop("start", None)
+        if options:
+            logger.warn(f"ignoring unknown reset options {sorted(options)}; known: ['start']")
+        if self._generator is not None:
+            scenario = self._generator(self._np_random, **self._generator_kwargs)
+            if scenario.n_robots != self._sim.n_robots:
+                raise ValueError(
+                    f"the generator made {scenario.n_robots} robots, the env has "
+                    f"{self._sim.n_robots}; pass a fixed robot count in generator_kwargs"
+                )
+            self._sim = FleetSim(scenario, **self._sim_kwargs)
+            if self._renderer is not None:
+                self._renderer.set_scenario(scenario)
+        state = self._sim.reset(self._np_random, start_noise=self.start_noise, start=start)
+        self.agents = list(self.possible_agents)
+        self._steps = 0
+        obs = self._sim.task.observe_agents(state)
+        team = self._sim.task.info(state)
+        if self.render_mode == "human":
+            self.render()
+        return self._per_agent(obs), self._infos(team, state.alpha)
+
+    def step(self, actions: Mapping[str, Any]):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset()")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions missing for agents {missing}")
+        extra = [a for a in actions if a not in self._index]
+        if extra:
+            raise ValueError(f"actions for unknown agents {extra}")
+        sim = self._sim
+        a = np.empty((sim.n_robots, sim.action_dim))
+        for agent in self.possible_agents:
+            act = np.asarray(actions[agent], dtype=np.float64)
+            if act.shape != (sim.action_dim,):
+                raise ValueError(
+                    f"action of {agent} has shape {act.shape}, expected ({sim.action_dim},)"
+                )
+            a[self._index[agent]] = act
+        state, out = sim.step(a)
+        self._steps += 1
+        terminated = bool(out.terminated)
+        truncated = not terminated and self._steps >= self.max_cycles
+        reward = float(out.reward)
+        obs = self._per_agent(sim.task.observe_agents(state))
+        infos = self._infos(sim.task.info(state, out), state.alpha)
+        agents = self.agents
+        rewards = dict.fromkeys(agents, reward)
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """The centralised observation (``state_space``) of the current step."""
+        if self._sim.state is None:
+            raise RuntimeError("call reset() before state()")
+        return self._sim.task.observe(self._sim.state)
+
+    def _per_agent(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        return {a: obs[i] for i, a in enumerate(self.possible_agents) if a in self.agents}
+
+    def _infos(self, team: dict[str, Any], alpha: np.ndarray) -> dict[str, dict]:
+        return {
+            a: {**team, "robot_alpha": float(alpha[i])}
+            for i, a in enumerate(self.possible_agents)
+            if a in self.agents
+        }
+
+    def render(self) -> np.ndarray | None:
+        """Draw the fleet (``rgb_array``: an (H, W, 3) uint8 frame; ``human``: a window)."""
+        if self.render_mode is None:
+            logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        state = self._sim.state
+        if state is None:
+            raise RuntimeError("call reset() before render()")
+        if self._renderer is None:
+            from gcm_env.render import Renderer
+
+            fps = self.metadata["render_fps"] if self.render_mode == "human" else 0.0
+            self._renderer = Renderer(
+                self._sim.scenario,
+                width=self.render_size[0],
+                height=self.render_size[1],
+                fps=fps,
+            )
+        title = f"{self._sim.scenario.name}  step {self._steps}"
+        return self._renderer.render(state.q, state.adjacency, mode=self.render_mode, title=title)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def parallel_env(**kwargs: Any) -> GCMParallelEnv:
+    """The PettingZoo ``ParallelEnv`` (arguments of :class:`GCMParallelEnv`)."""
+    return GCMParallelEnv(**kwargs)
+
+
+#: PettingZoo modules name the unwrapped parallel env ``raw_env``.
+raw_env = parallel_env
+
+
+def env(**kwargs: Any):
+    """The PettingZoo AEC env: :class:`GCMParallelEnv` through ``parallel_to_aec``."""
+    return parallel_to_aec(GCMParallelEnv(**kwargs))

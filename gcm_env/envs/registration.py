@@ -1,0 +1,92 @@
+"""Gymnasium and PettingZoo ids of the GCM environments.
+
+``import gcm_env`` calls :func:`register_envs`, so ``gymnasium.make("gcm_env/Academic-v0")``
+works after it (Gymnasium 1.x no longer loads plugins from package entry points; without the
+import, ``gymnasium.make("gcm_env:gcm_env/Academic-v0")`` imports the package itself). The same
+ids are registered in PettingZoo's registries (``pettingzoo.make("parallel", id)`` gives the
+:class:`~gcm_env.envs.parallel_env.GCMParallelEnv`, ``pettingzoo.make("aec", id)`` its AEC
+form), with ``max_cycles`` equal to ``max_episode_steps``.
+
+| id | scenario | dynamics | max_episode_steps | native vector env |
+|---|---|---|---|---|
+| ``gcm_env/Academic-v0`` | ``academic`` | ``kinematic3d`` | 300 | yes |
+| ``gcm_env/Forest-v0`` | ``forest`` | ``kinematic3d`` | 600 | yes |
+| ``gcm_env/Open-v0`` | ``open`` (no obstacles) | ``kinematic3d`` | 400 | yes |
+| ``gcm_env/RandomForest-v0`` | generated at each reset | ``kinematic3d`` | 600 | no |
+| ``gcm_env/PlanarAcademic-v0`` | ``planar_academic`` | ``planar``, holonomic | 300 | no |
+| ``gcm_env/PlanarAcademicDiffDrive-v0`` | ``planar_academic`` | ``planar``, diff drive | 400 | no |
+| ``gcm_env/PlanarWarehouse-v0`` | ``warehouse`` | ``planar``, holonomic | 400 | no |
+| ``gcm_env/GCM-v0`` | ``scenario=`` name or path | any | 1000 | kinematic3d |
+
+``RandomForest-v0`` draws a new :func:`gcm_env.generate.generate_forest` scenario (4 robots) from
+the env's ``np_random`` at every reset. ``GCM-v0`` defaults to ``academic``.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+__all__ = ["ENV_IDS", "register_envs"]
+
+_ENTRY = "gcm_env.envs.gym_env:GCMEnv"
+_VECTOR = "gcm_env.envs.vector_env:GCMVectorEnv"
+_PZ_PARALLEL = "gcm_env.envs.parallel_env:parallel_env"
+_PZ_AEC = "gcm_env.envs.parallel_env:env"
+
+# id -> (kwargs, max_episode_steps, has a native vector env)
+_SPECS: dict[str, tuple[dict, int, bool]] = {
+    "gcm_env/Academic-v0": ({"scenario": "academic"}, 300, True),
+    "gcm_env/Forest-v0": ({"scenario": "forest"}, 600, True),
+    "gcm_env/Open-v0": ({"scenario": "open"}, 400, True),
+    "gcm_env/RandomForest-v0": (
+        {"scenario_generator": "forest", "generator_kwargs": {"n_robots": 4}},
+        600,
+        False,
+    ),
+    "gcm_env/PlanarAcademic-v0": (
+        {"scenario": "planar_academic", "dynamics": "planar", "drive": "holonomic"},
+        300,
+        False,
+    ),
+    "gcm_env/PlanarAcademicDiffDrive-v0": (
+        {"scenario": "planar_academic", "dynamics": "planar", "drive": "diff_drive"},
+        400,
+        False,
+    ),
+    "gcm_env/PlanarWarehouse-v0": (
+        {"scenario": "warehouse", "dynamics": "planar", "drive": "holonomic"},
+        400,
+        False,
+    ),
+    "gcm_env/GCM-v0": ({}, 1000, True),
+}
+
+#: Every id this module registers.
+ENV_IDS: tuple[str, ...] = tuple(_SPECS)
+
+
+def register_envs() -> None:
+    """Register every GCM id with Gymnasium and, if installed, PettingZoo (idempotent)."""
+    for env_id, (kwargs, steps, vector) in _SPECS.items():
+        if env_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=env_id,
+            entry_point=_ENTRY,
+            vector_entry_point=_VECTOR if vector else None,
+            max_episode_steps=steps,
+            kwargs=kwargs,
+        )
+    try:
+        import pettingzoo
+    except ImportError:  # pragma: no cover - pettingzoo is a dependency
+        return
+    if not hasattr(pettingzoo, "register"):  # pragma: no cover - PettingZoo < 1.27
+        return
+    for env_id, (kwargs, steps, _) in _SPECS.items():
+        for kind, entry, registry in (
+            ("parallel", _PZ_PARALLEL, pettingzoo.parallel_registry),
+            ("aec", _PZ_AEC, pettingzoo.aec_registry),
+        ):
+            if env_id not in registry:
+                pettingzoo.register(kind, env_id, entry, max_cycles=steps, kwargs=dict(kwargs))

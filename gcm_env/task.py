@@ -1,0 +1,570 @@
+"""The learning task on a GCM world: observations, reward, termination and info.
+
+Every adapter (the Gymnasium env, the PettingZoo env, the native vector env) uses this one
+module, and every function here is batch-first: a :class:`~gcm_env.world.WorldState` whose arrays
+lead with a batch shape ``*b`` (``()`` for one fleet, ``(B,)`` for a batch) gives results with
+the same leading shape.
+
+Reward of one step (all weights in :class:`TaskConfig`)::
+
+    r = - w_cost * c(lambda2) / c_max                       # GCM cost, in [-w_cost, 0)
+        + w_progress * (d_prev - d)                         # d: mean robot-to-goal distance, m
+        - w_action * mean_i |a_i|^2                         # a_i: robot i's command in [-1, 1]
+        + success_bonus * [success] - violation_penalty * [violation]
+
+An episode terminates on a **violation** of a hard requirement of the GCM model (gcm-model.md,
+section 2): a robot within ``d_m`` of an obstacle (``"obstacle"``), two robots inside each
+other's alpha cylinder, i.e. closer than ``dxy_min`` horizontally and ``dz_min`` vertically
+(``"robot_collision"``), or a robot out of the bounds (``"out_of_bounds"``); optionally also when
+``lambda2 < lambda2_min`` (``"low_connectivity"``, off by default); and on **success**, every
+robot within ``goal_tolerance`` of its goal position (``"success"``; yaw is not scored). A
+violation takes precedence over success in the same step. Truncation is left to the caller's
+time limit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from gcm_env.scenario import Scenario
+from gcm_env.world import WorldState
+
+__all__ = [
+    "CAUSES",
+    "Outcome",
+    "Task",
+    "TaskConfig",
+    "sample_start",
+]
+
+#: Termination causes by code; code 0 (``""``) means the episode goes on.
+CAUSES: tuple[str, ...] = (
+    "",
+    "obstacle",
+    "robot_collision",
+    "out_of_bounds",
+    "low_connectivity",
+    "success",
+)
+_SUCCESS = 5
+_CAUSE_ARRAY = np.array(CAUSES, dtype=object)
+
+
+# ----------------------------------------------------------------------------- kernels
+# Compiled loops over the batch (M fleets of N robots): one call per step instead of dozens of
+# small numpy operations, which keeps the single env's per-step overhead to microseconds.
+
+
+@njit(cache=True, inline="always")
+def _clean(x):
+    """x clipped to [-1, 1]; NaN becomes 0."""
+    if x != x:
+        return 0.0
+    return min(max(x, -1.0), 1.0)
+
+
+@njit(cache=True)
+def _score_kernel(
+    q, goal, clearance, in_cylinder, in_bounds, lambda2, cost, action, prev_d, prm,
+    reward, cause, terminated, success, goal_distance,
+):  # fmt: skip
+    """Violations, success, goal distance and reward of M fleets (see Task.outcome).
+
+    prm: (d_m, lambda2_min, terminate_on_low_lambda2, goal_tolerance, w_cost / c_max,
+    w_progress, w_action, success_bonus, violation_penalty).
+    """
+    d_m, lam_min, low_on, tol = prm[0], prm[1], prm[2] > 0.5, prm[3]
+    m_count, n = q.shape[0], q.shape[1]
+    for m in range(m_count):
+        obstacle = robot = out = False
+        all_in = True
+        d_sum = 0.0
+        a2 = 0.0
+        for i in range(n):
+            obstacle |= clearance[m, i] <= d_m
+            robot |= in_cylinder[m, i]
+            out |= not in_bounds[m, i]
+            dx = q[m, i, 0] - goal[i, 0]
+            dy = q[m, i, 1] - goal[i, 1]
+            dz = q[m, i, 2] - goal[i, 2]
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            d_sum += d
+            all_in &= d <= tol
+            for k in range(action.shape[2]):
+                ak = min(max(action[m, i, k], -1.0), 1.0)
+                a2 += ak * ak
+        low = low_on and lambda2[m] < lam_min
+        c = 0
+        if obstacle:
+            c = 1
+        elif robot:
+            c = 2
+        elif out:
+            c = 3
+        elif low:
+            c = 4
+        elif all_in:
+            c = 5
+        cause[m] = c
+        terminated[m] = c != 0
+        success[m] = c == 5
+        goal_distance[m] = d_sum / n
+        r = -prm[4] * cost[m] + prm[5] * (prev_d[m] - goal_distance[m]) - prm[6] * a2 / n
+        if c == 5:
+            r += prm[7]
+        elif c != 0:
+            r -= prm[8]
+        reward[m] = r
+
+
+@njit(cache=True)
+def _own_kernel(q, vel, goal, lo, inv_ext, inv_vmax, rays, inv_range, out, col):
+    """Per-robot features into out[m, i, col:col + 11 + R] (see Task.observe_agents)."""
+    for m in range(q.shape[0]):
+        for i in range(q.shape[1]):
+            c = col
+            for a in range(3):
+                out[m, i, c + a] = _clean((goal[i, a] - q[m, i, a]) * inv_ext[a])
+                out[m, i, c + 3 + a] = _clean(2.0 * (q[m, i, a] - lo[a]) * inv_ext[a] - 1.0)
+                out[m, i, c + 6 + a] = _clean(vel[m, i, a] * inv_vmax)
+            out[m, i, c + 9] = math.sin(q[m, i, 3])
+            out[m, i, c + 10] = math.cos(q[m, i, 3])
+            for r in range(rays.shape[2]):
+                out[m, i, c + 11 + r] = _clean(rays[m, i, r] * inv_range)
+
+
+@njit(cache=True)
+def _central_kernel(q, vel, goal, lo, inv_ext, inv_vmax, rays, inv_range, offsets,
+                    alpha, lam, inv_n, adjacency, out):  # fmt: skip
+    """The centralised observation of M fleets into out (M, obs_dim) (see Task.observe)."""
+    m_count, n, n_rays = q.shape[0], q.shape[1], rays.shape[2]
+    for m in range(m_count):
+        c = 0
+        for i in range(n):
+            for a in range(3):
+                out[m, c + 3 * i + a] = _clean((goal[i, a] - q[m, i, a]) * inv_ext[a])
+                out[m, c + 3 * (n + i) + a] = _clean(2.0 * (q[m, i, a] - lo[a]) * inv_ext[a] - 1.0)
+                out[m, c + 3 * (2 * n + i) + a] = _clean(vel[m, i, a] * inv_vmax)
+        c += 9 * n
+        for i in range(n):
+            out[m, c + 2 * i] = math.sin(q[m, i, 3])
+            out[m, c + 2 * i + 1] = math.cos(q[m, i, 3])
+        c += 2 * n
+        for i in range(n):
+            for j in range(i + 1, n):
+                for a in range(3):
+                    out[m, c] = _clean(offsets[m, i, j, a] * inv_ext[a])
+                    c += 1
+        for i in range(n):
+            for r in range(n_rays):
+                out[m, c] = _clean(rays[m, i, r] * inv_range)
+                c += 1
+        for i in range(n):
+            out[m, c] = _clean(alpha[m, i])
+            c += 1
+        out[m, c] = _clean(lam[m] * inv_n)
+        c += 1
+        for i in range(n):
+            for j in range(i + 1, n):
+                out[m, c] = _clean(adjacency[m, i, j])
+                c += 1
+
+
+@njit(cache=True)
+def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range, out, col):
+    """Own alpha, lambda2 and neighbour slots into out[m, i, col:] (see Task.observe_agents)."""
+    m_count, n = offsets.shape[0], offsets.shape[1]
+    inv_range = 1.0 / d_range
+    for m in range(m_count):
+        for i in range(n):
+            out[m, i, col] = _clean(alpha[m, i])
+            out[m, i, col + 1] = _clean(lam[m] * inv_n)
+            c = col + 2
+            for j in range(n):
+                if j == i:
+                    continue
+                if distances[m, i, j] < d_range:
+                    for a in range(3):
+                        out[m, i, c + a] = _clean(offsets[m, i, j, a] * inv_range)
+                    out[m, i, c + 3] = _clean(adjacency[m, i, j])
+                    out[m, i, c + 4] = 1.0
+                else:
+                    for a in range(5):
+                        out[m, i, c + a] = 0.0
+                c += 5
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Reward weights, termination rules and sensor settings of the task.
+
+    Attributes:
+        w_cost: weight of the GCM cost term ``-c(lambda2)/c_max`` (per step).
+        w_progress: weight of the progress term, reward per metre of decrease of the mean
+            robot-to-goal distance (per step).
+        w_action: weight of the action penalty ``mean_i |a_i|^2`` (per step; ``a_i`` is robot
+            i's command in [-1, 1], so the penalty is at most ``action_dim * w_action``).
+        success_bonus: reward added on the step that reaches the goal formation.
+        violation_penalty: reward subtracted on the step that violates a hard requirement
+            (or, if ``terminate_on_low_lambda2``, drops below ``lambda2_min``).
+        goal_tolerance: success radius around each robot's goal position, m.
+        terminate_on_low_lambda2: also terminate (with the penalty) when
+            ``lambda2 < lambda2_min``.
+        ray_range: range cap of the range sensor, m; readings are divided by it.
+        rays_see_bounds: whether the range sensor also sees the walls of the bounds box.
+        neighbour_range: radius within which a robot observes another (per-robot observations),
+            m; None means the scenario's communication range ``D``.
+    """
+
+    w_cost: float = 1.0
+    w_progress: float = 10.0
+    w_action: float = 0.01
+    success_bonus: float = 10.0
+    violation_penalty: float = 10.0
+    goal_tolerance: float = 0.3
+    terminate_on_low_lambda2: bool = False
+    ray_range: float = 2.0
+    rays_see_bounds: bool = True
+    neighbour_range: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("w_cost", "w_progress", "w_action", "success_bonus", "violation_penalty"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"TaskConfig.{name} must be finite and >= 0, got {v!r}")
+        for name in ("goal_tolerance", "ray_range"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"TaskConfig.{name} must be finite and > 0, got {v!r}")
+        r = self.neighbour_range
+        if r is not None and not (np.isfinite(r) and r > 0):
+            raise ValueError(f"TaskConfig.neighbour_range must be > 0 or None, got {r!r}")
+
+
+@dataclass
+class Outcome:
+    """The task's verdict on one step; arrays of the batch shape ``*b``.
+
+    Attributes:
+        reward: (*b,) float64.
+        terminated: (*b,) bool.
+        cause: (*b,) int8 index into :data:`CAUSES` (0: not terminated).
+        success: (*b,) bool, every robot within the goal tolerance (and no violation).
+        goal_distance: (*b,) mean robot-to-goal distance after the step, m.
+    """
+
+    reward: np.ndarray
+    terminated: np.ndarray
+    cause: np.ndarray
+    success: np.ndarray
+    goal_distance: np.ndarray
+
+
+class Task:
+    """Observations, reward and termination of the GCM formation task on one scenario.
+
+    Args:
+        scenario: the problem; its goal formation and bounds define the task.
+        config: weights and rules (defaults: :class:`TaskConfig`).
+        v_max: the dynamics' speed scale, m/s (velocities are divided by it).
+        n_rays: number R of range readings per robot.
+
+    Attributes:
+        obs_dim: length of the centralised observation (see :meth:`observe`).
+        agent_obs_dim: length of one robot's observation (see :meth:`observe_agents`).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        config: TaskConfig | None = None,
+        *,
+        v_max: float = 1.0,
+        n_rays: int = 14,
+    ) -> None:
+        self.scenario = scenario
+        self.config = config if config is not None else TaskConfig()
+        self.n_robots = n = scenario.n_robots
+        self.n_rays = int(n_rays)
+        self.v_max = float(v_max)
+        gcm = scenario.gcm
+        self.c_max = gcm.c_max
+        self.lambda2_min = gcm.lambda2_min
+        self.neighbour_range = (
+            self.config.neighbour_range if self.config.neighbour_range is not None else gcm.D
+        )
+        self._goal = np.array(scenario.goal[:, :3], dtype=np.float64)
+        cfg = self.config
+        self._score_params = np.array(
+            [
+                gcm.d_m,
+                gcm.lambda2_min,
+                1.0 if cfg.terminate_on_low_lambda2 else 0.0,
+                cfg.goal_tolerance,
+                cfg.w_cost / gcm.c_max,
+                cfg.w_progress,
+                cfg.w_action,
+                cfg.success_bonus,
+                cfg.violation_penalty,
+            ]
+        )
+        self._lo = scenario.bounds.lo
+        self._inv_extent = 1.0 / scenario.bounds.extent
+        n_pairs = n * (n - 1) // 2
+        r = self.n_rays
+        # Centralised layout: (name, length) in order.
+        self.obs_layout: tuple[tuple[str, int], ...] = (
+            ("goal_offset", 3 * n),
+            ("position", 3 * n),
+            ("velocity", 3 * n),
+            ("yaw_sin_cos", 2 * n),
+            ("pair_offset", 3 * n_pairs),
+            ("rays", r * n),
+            ("alpha", n),
+            ("lambda2", 1),
+            ("adjacency", n_pairs),
+        )
+        self.obs_dim = sum(k for _, k in self.obs_layout)
+        self.agent_obs_layout: tuple[tuple[str, int], ...] = (
+            ("goal_offset", 3),
+            ("position", 3),
+            ("velocity", 3),
+            ("yaw_sin_cos", 2),
+            ("rays", r),
+            ("alpha", 1),
+            ("lambda2", 1),
+            ("neighbours", 5 * (n - 1)),
+        )
+        self.agent_obs_dim = sum(k for _, k in self.agent_obs_layout)
+
+    # ------------------------------------------------------------------ observations
+
+    def _rays(self, s: WorldState) -> np.ndarray:
+        """(M, N, R) ray readings of the state (M = prod of the batch shape)."""
+        n = self.n_robots
+        if s.rays is None:
+            if self.n_rays:
+                raise ValueError(f"the task expects {self.n_rays} rays but the world has none")
+            return np.zeros((math.prod(s.q.shape[:-2]), n, 0))
+        if s.rays.shape[-1] != self.n_rays:
+            raise ValueError(f"world gives {s.rays.shape[-1]} rays, task expects {self.n_rays}")
+        return s.rays.reshape(-1, n, self.n_rays)
+
+    def observe(self, s: WorldState) -> np.ndarray:
+        """Centralised observation (*b, obs_dim), float32, every entry in [-1, 1].
+
+        Layout (``extent = bounds.max - bounds.min``, per axis; robot order as in the scenario;
+        pairs ``i < j`` in row-major order):
+
+        ==================  ===========  ===================================================
+        slice               length       content
+        ==================  ===========  ===================================================
+        ``goal_offset``     3N           ``(goal_i - p_i) / extent``
+        ``position``        3N           ``2 (p_i - bounds.min) / extent - 1``
+        ``velocity``        3N           ``v_i / v_max``
+        ``yaw_sin_cos``     2N           ``sin(yaw_i), cos(yaw_i)``
+        ``pair_offset``     3N(N-1)/2    ``(p_j - p_i) / extent`` for ``i < j``
+        ``rays``            RN           range readings ``/ ray_range`` (robot-major)
+        ``alpha``           N            ``alpha_i`` (0: hard violation)
+        ``lambda2``         1            ``lambda2 / N``
+        ``adjacency``       N(N-1)/2     ``A_ij`` for ``i < j``
+        ==================  ===========  ===================================================
+
+        Every entry is clipped to [-1, 1] (only a robot outside the bounds, on the step that
+        ends the episode, reaches the clip) and non-finite values become 0 (never NaN/inf).
+        """
+        b = s.q.shape[:-2]
+        n = self.n_robots
+        out = np.empty((math.prod(b), self.obs_dim), dtype=np.float32)
+        _central_kernel(
+            s.q.reshape(-1, n, 4),
+            s.velocity.reshape(-1, n, 3),
+            self._goal,
+            self._lo,
+            self._inv_extent,
+            1.0 / self.v_max,
+            self._rays(s),
+            1.0 / self.config.ray_range,
+            s.offsets.reshape(-1, n, n, 3),
+            s.alpha.reshape(-1, n),
+            s.lambda2.reshape(-1),
+            1.0 / n,
+            s.adjacency.reshape(-1, n, n),
+            out,
+        )
+        return out.reshape(b + (self.obs_dim,))
+
+    def observe_agents(self, s: WorldState) -> np.ndarray:
+        """Per-robot observations (*b, N, agent_obs_dim), float32, every entry in [-1, 1].
+
+        Robot i sees (``extent`` as in :meth:`observe`; ``D`` the neighbour range):
+
+        ===============  ========  ==========================================================
+        slice            length    content
+        ===============  ========  ==========================================================
+        ``goal_offset``  3         ``(goal_i - p_i) / extent``
+        ``position``     3         ``2 (p_i - bounds.min) / extent - 1``
+        ``velocity``     3         ``v_i / v_max``
+        ``yaw_sin_cos``  2         ``sin(yaw_i), cos(yaw_i)``
+        ``rays``         R         its range readings ``/ ray_range``
+        ``alpha``        1         its own ``alpha_i``
+        ``lambda2``      1         ``lambda2 / N`` (the team's connectivity, which robots can
+                                   estimate by a distributed power iteration)
+        ``neighbours``   5(N-1)    one slot per other robot j, in index order: ``(p_j - p_i)
+                                   / D`` (3), ``A_ij`` (1), mask (1); zeros with mask 0 when
+                                   ``|p_j - p_i| >= D``
+        ===============  ========  ==========================================================
+        """
+        b = s.q.shape[:-2]
+        n = self.n_robots
+        out = np.empty((math.prod(b), n, self.agent_obs_dim), dtype=np.float32)
+        _own_kernel(
+            s.q.reshape(-1, n, 4),
+            s.velocity.reshape(-1, n, 3),
+            self._goal,
+            self._lo,
+            self._inv_extent,
+            1.0 / self.v_max,
+            self._rays(s),
+            1.0 / self.config.ray_range,
+            out,
+            0,
+        )
+        _neighbour_kernel(
+            s.offsets.reshape(-1, n, n, 3),
+            s.distances.reshape(-1, n, n),
+            s.adjacency.reshape(-1, n, n),
+            s.alpha.reshape(-1, n),
+            s.lambda2.reshape(-1),
+            1.0 / n,
+            self.neighbour_range,
+            out,
+            11 + self.n_rays,
+        )
+        return out.reshape(b + (n, self.agent_obs_dim))
+
+    # ------------------------------------------------------------------ reward, termination
+
+    def goal_distance(self, s: WorldState) -> np.ndarray:
+        """Mean distance (*b,) of the robots to their goal positions, m."""
+        return np.linalg.norm(s.q[..., :3] - self._goal, axis=-1).mean(axis=-1)
+
+    def outcome(self, s: WorldState, action: np.ndarray, prev_goal_distance) -> Outcome:
+        """Reward and termination of the step that led to ``s``.
+
+        Args:
+            s: the state after the step.
+            action: (*b, N, action_dim) the commands of the step (clipped to [-1, 1] here, as
+                the dynamics clip them).
+            prev_goal_distance: (*b,) mean goal distance before the step, m.
+        """
+        b = s.q.shape[:-2]
+        n = self.n_robots
+        m = math.prod(b)
+        reward = np.empty(m)
+        cause = np.empty(m, dtype=np.int8)
+        terminated = np.empty(m, dtype=np.bool_)
+        success = np.empty(m, dtype=np.bool_)
+        d = np.empty(m)
+        _score_kernel(
+            s.q.reshape(m, n, 4),
+            self._goal,
+            s.clearance.reshape(m, n),
+            s.in_cylinder.reshape(m, n),
+            s.in_bounds.reshape(m, n),
+            s.lambda2.reshape(m),
+            s.cost.reshape(m),
+            np.asarray(action, dtype=np.float64).reshape(m, n, -1),
+            np.asarray(prev_goal_distance, dtype=np.float64).reshape(m),
+            self._score_params,
+            reward,
+            cause,
+            terminated,
+            success,
+            d,
+        )
+        return Outcome(
+            reward=reward.reshape(b),
+            terminated=terminated.reshape(b),
+            cause=cause.reshape(b),
+            success=success.reshape(b),
+            goal_distance=d.reshape(b),
+        )
+
+    def info(self, s: WorldState, out: Outcome | None = None) -> dict[str, object]:
+        """The info entries of a state (after a reset: ``out`` None) or a step.
+
+        Keys: ``lambda2``, ``cost``, ``adjacency`` (N, N), ``alpha`` (N,), ``min_clearance``
+        (m, the smallest robot-obstacle distance; inf without obstacles), ``goal_distance``
+        (m), ``is_success`` (bool) and ``termination_cause`` (one of :data:`CAUSES`, ``""``
+        while running). For one fleet (batch shape ``()``) scalars are Python numbers and the
+        cause a str; for a batch every entry is an array with the leading batch shape (the
+        causes an object array of str). The arrays are the state's own (fresh every step).
+        """
+        if s.lambda2.ndim == 0:
+            cause = int(out.cause) if out is not None else 0
+            return {
+                "lambda2": float(s.lambda2),
+                "cost": float(s.cost),
+                "adjacency": s.adjacency,
+                "alpha": s.alpha,
+                "min_clearance": float(s.clearance.min()),
+                "goal_distance": (
+                    float(out.goal_distance) if out is not None else float(self.goal_distance(s))
+                ),
+                "is_success": cause == _SUCCESS,
+                "termination_cause": CAUSES[cause],
+            }
+        b = s.lambda2.shape
+        cause = out.cause if out is not None else np.zeros(b, dtype=np.int8)
+        return {
+            "lambda2": s.lambda2,
+            "cost": s.cost,
+            "adjacency": s.adjacency,
+            "alpha": s.alpha,
+            "min_clearance": s.clearance.min(axis=-1),
+            "goal_distance": out.goal_distance if out is not None else self.goal_distance(s),
+            "is_success": cause == _SUCCESS,
+            "termination_cause": _CAUSE_ARRAY[cause],
+        }
+
+
+def sample_start(
+    start: np.ndarray,
+    noise: float,
+    rng: np.random.Generator,
+    admissible: Callable[[np.ndarray], bool],
+    *,
+    planar: bool = False,
+    max_tries: int = 100,
+) -> np.ndarray:
+    """A start configuration near ``start``: Gaussian noise, redrawn until admissible.
+
+    Args:
+        start: (N, 4) nominal start (m, rad).
+        noise: standard deviation of the noise on x, y, z (m) and on yaw (rad); 0 returns
+            ``start``.
+        rng: the only source of randomness.
+        admissible: tells whether a configuration (N, 4) breaks no hard constraint.
+        planar: no noise on z (ground robots at a fixed height).
+        max_tries: draws before falling back to ``start``.
+
+    Returns:
+        (N, 4) a fresh array.
+    """
+    q0 = np.array(start, dtype=np.float64)
+    if noise <= 0:
+        return q0
+    scale = np.full(4, float(noise))
+    if planar:
+        scale[2] = 0.0
+    for _ in range(max_tries):
+        q = q0 + rng.normal(size=q0.shape) * scale
+        if admissible(q):
+            return q
+    return q0

@@ -1,0 +1,282 @@
+"""The fleet world: state, dynamics and geometry, with no notion of reward or RL.
+
+A :class:`World` couples a :class:`~gcm_env.dynamics.base.Dynamics` (one fleet, state
+``(N, 4)``) or a batched dynamics (``B`` fleets, state ``(B, N, 4)``) with the scenario's
+obstacles and GCM model. After every reset or step it measures the fleet and returns a
+:class:`WorldState`: the GCM evaluation (``lambda2``, cost, adjacency, per-robot alpha), the
+clearance of each robot to the obstacles, which robots are out of bounds or inside another
+robot's alpha cylinder, pairwise offsets and range readings along fixed directions. Every array
+carries the dynamics' leading batch shape (``()`` or ``(B,)``), so the single env and the vector
+env share this code. The task (:mod:`gcm_env.task`) turns a state into observations, rewards and
+terminations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from gcm_env.connectivity import GCMModel
+from gcm_env.dynamics.base import Dynamics
+from gcm_env.geometry import ObstacleField
+from gcm_env.scenario import Scenario
+
+__all__ = ["World", "WorldState", "default_ray_directions"]
+
+
+@njit(cache=True)
+def _pair_kernel(pos, lo, hi, dxy_min, dz_min, offsets, distances, in_cylinder, in_bounds):
+    """Pairwise offsets and distances, alpha-cylinder and bounds flags of fleets pos (M, N, 3+)
+    (only the first three columns are read)."""
+    m_count, n = pos.shape[0], pos.shape[1]
+    dxy2_min = dxy_min * dxy_min
+    for m in range(m_count):
+        for i in range(n):
+            inside = False
+            for j in range(n):
+                ox = pos[m, j, 0] - pos[m, i, 0]
+                oy = pos[m, j, 1] - pos[m, i, 1]
+                oz = pos[m, j, 2] - pos[m, i, 2]
+                offsets[m, i, j, 0] = ox
+                offsets[m, i, j, 1] = oy
+                offsets[m, i, j, 2] = oz
+                dxy2 = ox * ox + oy * oy
+                distances[m, i, j] = math.sqrt(dxy2 + oz * oz)
+                if j != i and dxy2 < dxy2_min and abs(oz) < dz_min:
+                    inside = True
+            in_cylinder[m, i] = inside
+            ok = True
+            for a in range(3):
+                if pos[m, i, a] < lo[a] or pos[m, i, a] > hi[a]:
+                    ok = False
+            in_bounds[m, i] = ok
+
+
+@njit(cache=True)
+def _bounds_rays_min(pos, dirs, lo, hi, rays):
+    """Cap the readings rays (M, R) from points pos (M, 3) by the walls of the box [lo, hi]."""
+    for m in range(pos.shape[0]):
+        for r in range(dirs.shape[0]):
+            best = rays[m, r]
+            for a in range(3):
+                d = dirs[r, a]
+                if d > 0.0:
+                    t = (hi[a] - pos[m, a]) / d
+                elif d < 0.0:
+                    t = (lo[a] - pos[m, a]) / d
+                else:
+                    continue
+                if t < best:
+                    best = t
+            rays[m, r] = best if best > 0.0 else 0.0
+
+
+def default_ray_directions() -> np.ndarray:
+    """The 14 unit directions of the range sensor: the 6 axes, then the 8 cube diagonals.
+
+    Returns:
+        (14, 3) unit vectors, world frame: +x, -x, +y, -y, +z, -z, then (+-1, +-1, +-1)/sqrt(3)
+        with x varying slowest.
+    """
+    axes = np.array(
+        [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float
+    )
+    s = 1.0 / math.sqrt(3.0)
+    diag = np.array(
+        [[x, y, z] for x in (s, -s) for y in (s, -s) for z in (s, -s)],
+        dtype=float,
+    )
+    return np.concatenate([axes, diag])
+
+
+@dataclass
+class WorldState:
+    """What the world measured after a reset or step. ``*b`` is the batch shape (``()`` or
+    ``(B,)``); the arrays are fresh (the world does not overwrite them later).
+
+    Attributes:
+        q: (*b, N, 4) configuration: x, y, z (m), yaw (rad).
+        velocity: (*b, N, 3) m/s.
+        yaw_rate: (*b, N) rad/s.
+        lambda2: (*b,) algebraic connectivity of the GCM graph.
+        cost: (*b,) GCM cost c(lambda2), in (0, c_max].
+        adjacency: (*b, N, N) GCM adjacency, entries in [0, 1] with the default gains.
+        alpha: (*b, N) per-robot hard-requirement weight alpha_i (0: a hard violation).
+        clearance: (*b, N) distance of each robot to the nearest obstacle, m (inf if none).
+        in_bounds: (*b, N) bool, robot inside the scenario bounds.
+        in_cylinder: (*b, N) bool, robot inside another robot's alpha cylinder (horizontal
+            distance < dxy_min and vertical distance < dz_min).
+        offsets: (*b, N, N, 3) ``offsets[..., i, j, :] = p_j - p_i``, m.
+        distances: (*b, N, N) ``|p_j - p_i|``, m.
+        rays: (*b, N, R) range readings, m, in [0, ray_range] (obstacles and bounds walls),
+            or None when the world has no ray directions.
+    """
+
+    q: np.ndarray
+    velocity: np.ndarray
+    yaw_rate: np.ndarray
+    lambda2: np.ndarray
+    cost: np.ndarray
+    adjacency: np.ndarray
+    alpha: np.ndarray
+    clearance: np.ndarray
+    in_bounds: np.ndarray
+    in_cylinder: np.ndarray
+    offsets: np.ndarray
+    distances: np.ndarray
+    rays: np.ndarray | None
+
+
+class World:
+    """One fleet (or a batch of fleets) moving among a scenario's obstacles.
+
+    Args:
+        scenario: the problem (bounds, obstacles, GCM parameters).
+        dynamics: the motion model; its ``q`` has shape ``(N, 4)`` or ``(B, N, 4)`` with
+            ``N = scenario.n_robots``.
+        ray_directions: (R, 3) unit directions of the range sensor (world frame), or None for
+            no range readings.
+        ray_range: range cap of the sensor, m (> 0).
+        rays_see_bounds: whether the range sensor also sees the walls of the bounds box.
+        model: a prebuilt GCM model of ``scenario`` (built from the scenario if None).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        dynamics: Dynamics,
+        *,
+        ray_directions: np.ndarray | None = None,
+        ray_range: float = 2.0,
+        rays_see_bounds: bool = True,
+        model: GCMModel | None = None,
+    ) -> None:
+        n = scenario.n_robots
+        if dynamics.n_robots != n:
+            raise ValueError(
+                f"dynamics has {dynamics.n_robots} robots, scenario {scenario.name!r} has {n}"
+            )
+        if not ray_range > 0:
+            raise ValueError(f"ray_range must be > 0, got {ray_range!r}")
+        self.scenario = scenario
+        self.dynamics = dynamics
+        self.model = model if model is not None else GCMModel.from_scenario(scenario)
+        self.field: ObstacleField = self.model.field
+        self.ray_range = float(ray_range)
+        self.rays_see_bounds = bool(rays_see_bounds)
+        self.ray_directions = None
+        if ray_directions is not None:
+            d = np.asarray(ray_directions, dtype=np.float64)
+            if d.ndim != 2 or d.shape[1] != 3:
+                raise ValueError(f"ray_directions must be (R, 3), got shape {d.shape}")
+            norm = np.linalg.norm(d, axis=1)
+            if not np.allclose(norm, 1.0, atol=1e-9):
+                raise ValueError(f"ray_directions must be unit vectors, norms {norm}")
+            self.ray_directions = d
+        p = self.scenario.gcm
+        self._dxy_min = p.dxy_min
+        self._dz_min = p.dz_min
+        self._eye = np.eye(n, dtype=bool)
+        self._lo = scenario.bounds.lo
+        self._hi = scenario.bounds.hi
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """Leading shape of every state array: ``()`` for one fleet, ``(B,)`` for a batch."""
+        return self.dynamics.q.shape[:-2]
+
+    def reset(self, q0: np.ndarray, **kwargs) -> WorldState:
+        """Place the fleet(s) at ``q0`` at rest and measure (``kwargs`` go to the dynamics,
+        e.g. ``mask`` for a batched one)."""
+        self.dynamics.reset(q0, **kwargs)
+        return self.measure()
+
+    def step(self, action: np.ndarray) -> WorldState:
+        """Advance by one dynamics step under ``action`` (in [-1, 1]) and measure."""
+        self.dynamics.step(action)
+        return self.measure()
+
+    def measure(self, q: np.ndarray | None = None) -> WorldState:
+        """Measure the current state (or the configuration ``q`` ``(*b, N, 4)``, at rest)."""
+        dyn = self.dynamics
+        if q is None:
+            q = dyn.q.copy()
+            velocity = dyn.velocity.copy()
+            yaw_rate = dyn.yaw_rate.copy()
+        else:
+            q = np.array(q, dtype=np.float64)
+            velocity = np.zeros(q.shape[:-1] + (3,))
+            yaw_rate = np.zeros(q.shape[:-1])
+        pos = np.ascontiguousarray(q[..., :3])
+        ev = self.model.evaluate(pos)
+        b, n = q.shape[:-2], q.shape[-2]
+        offsets = np.empty(b + (n, n, 3))
+        distances = np.empty(b + (n, n))
+        in_cylinder = np.empty(b + (n,), dtype=bool)
+        in_bounds = np.empty(b + (n,), dtype=bool)
+        _pair_kernel(
+            q.reshape(-1, n, 4),
+            self._lo,
+            self._hi,
+            self._dxy_min,
+            self._dz_min,
+            offsets.reshape(-1, n, n, 3),
+            distances.reshape(-1, n, n),
+            in_cylinder.reshape(-1, n),
+            in_bounds.reshape(-1, n),
+        )
+        return WorldState(
+            q=q,
+            velocity=velocity,
+            yaw_rate=yaw_rate,
+            lambda2=np.asarray(ev.lambda2),
+            cost=np.asarray(ev.cost),
+            adjacency=np.asarray(ev.adjacency),
+            alpha=np.asarray(ev.alpha),
+            clearance=self.field.min_clearance(pos),
+            in_bounds=in_bounds,
+            in_cylinder=in_cylinder,
+            offsets=offsets,
+            distances=distances,
+            rays=self._rays(pos) if self.ray_directions is not None else None,
+        )
+
+    def _rays(self, pos: np.ndarray) -> np.ndarray:
+        """Range readings (*b, N, R) from the robots at ``pos`` (*b, N, 3), m."""
+        r = self.ray_range
+        if self.field.n_obstacles:
+            rays = self.field.ray_distances(pos, self.ray_directions, r)
+        else:
+            rays = np.full(pos.shape[:-1] + (len(self.ray_directions),), r)
+        if self.rays_see_bounds:
+            _bounds_rays_min(
+                pos.reshape(-1, 3),
+                self.ray_directions,
+                self._lo,
+                self._hi,
+                rays.reshape(-1, rays.shape[-1]),
+            )
+        return rays
+
+    def is_admissible(self, q: np.ndarray) -> bool:
+        """Whether one fleet configuration ``q`` (N, 4) breaks no hard constraint: every robot
+        in bounds, farther than ``d_m`` from every obstacle, outside the others' alpha
+        cylinders, and ``lambda2 >= lambda2_min`` (the GCM validity)."""
+        q = np.asarray(q, dtype=np.float64)
+        pos = q[:, :3]
+        if not np.all((pos >= self._lo) & (pos <= self._hi)):
+            return False
+        if self.field.n_obstacles and np.any(
+            self.field.min_clearance(pos) <= self.scenario.gcm.d_m
+        ):
+            return False
+        off = pos[None, :, :] - pos[:, None, :]
+        inside = (np.square(off[..., 0]) + np.square(off[..., 1]) < self._dxy_min**2) & (
+            np.abs(off[..., 2]) < self._dz_min
+        )
+        if np.any(inside & ~self._eye):
+            return False
+        return bool(self.model.is_valid(q))

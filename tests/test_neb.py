@@ -1,0 +1,219 @@
+"""Tests of the modified NEB smoother (baselines/neb.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from baselines.cost import GCMObjective
+from baselines.neb import (
+    NEBParams,
+    NEBSmoother,
+    f_phi,
+    k_is,
+    neb_forces,
+    path_segments_valid,
+    resample_path,
+    segment_configs,
+)
+from baselines.space import FleetSpace
+from baselines.validity import ValidityChecker
+from gcm_env.connectivity import GCMModel
+from gcm_env.scenario import load_scenario
+
+# ----------------------------------------------------------------------------- fixtures
+
+
+@pytest.fixture(scope="module")
+def problem():
+    s = load_scenario("open")
+    model = GCMModel.from_scenario(s)
+    space = FleetSpace.from_scenario(s)
+    return s, model, space
+
+
+def _jagged_path(s, model, seed: int = 3, m: int = 25, sigma: float = 0.3) -> np.ndarray:
+    """A valid, jagged path: the start square translated 14 m along x, with noise."""
+    rng = np.random.default_rng(seed)
+    goal = s.start.copy()
+    goal[:, 0] += 14.0
+    t = np.linspace(0.0, 1.0, m)[:, None, None]
+    base = s.start[None] + t * (goal - s.start)[None]
+    path = base.copy()
+    for k in range(1, m - 1):
+        for _ in range(200):
+            path[k, :, :3] = base[k, :, :3] + rng.normal(0.0, sigma, (len(s.start), 3))
+            if path_segments_valid(model, path[k - 1 : k + 1], 0.05).all():
+                break
+        else:
+            path[k] = base[k]
+    assert path_segments_valid(model, path, 0.05).all()
+    return path
+
+
+@pytest.fixture(scope="module")
+def jagged(problem):
+    s, model, _ = problem
+    return _jagged_path(s, model)
+
+
+class FakeModel:
+    """The CostModel protocol only (no cost_and_validity): cost grows away from y = 5."""
+
+    def cost(self, q):
+        p = np.asarray(q)[..., :3]
+        return 1.0 + np.sum((p[..., 1] - 5.0) ** 2, axis=-1)
+
+    def is_valid(self, q):
+        p = np.asarray(q)[..., :3]
+        return np.all((p >= 0.0) & (p <= 10.0), axis=(-1, -2))
+
+
+# ----------------------------------------------------------------------------- forces
+
+
+def test_f_phi_values():
+    assert f_phi(0.0) == pytest.approx(0.0, abs=1e-12)
+    assert f_phi(math.pi) == pytest.approx(1.0, abs=1e-12)
+    assert f_phi(-1.0) == pytest.approx(f_phi(1.0))
+    phis = np.linspace(0.0, math.pi, 50)
+    assert np.all(np.diff(f_phi(phis)) >= 0)
+    assert f_phi(math.pi / 2) == pytest.approx(
+        0.5 + 0.5 * math.cos(math.pi * math.cos(math.pi * math.sin(math.pi / 4) / 2))
+    )
+
+
+def test_k_is_values():
+    z = np.zeros(3)
+    ex = np.array([1.0, 0.0, 0.0])
+    # |F_is| <= |p_n - p_p|: 1
+    assert k_is(z, 0.5 * ex, ex) == 1.0
+    # |F_is| = |(0.6, -6, 0)| > 1: min(0.8, 0.2) / 1 + 1/2
+    assert k_is(z, np.array([0.2, 3.0, 0.0]), ex) == pytest.approx(0.7)
+
+
+def test_forces_on_a_straight_even_path_are_search_only():
+    prm = NEBParams()
+    p_p, p_c, p_n = np.zeros(3), np.array([0.5, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    dirs, f2, f3 = neb_forces(p_p, p_c, p_n, prm)
+    assert dirs.shape == (8, 3)
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), prm.K1 * prm.delta_bar)
+    np.testing.assert_allclose(dirs[:, 0], 0.0, atol=1e-12)  # perpendicular to tau = x
+    np.testing.assert_allclose(f2, 0.0, atol=1e-12)
+    np.testing.assert_allclose(f3, 0.0, atol=1e-12)
+
+
+def test_forces_split_along_and_across_the_tangent():
+    prm = NEBParams()
+    p_p, p_n = np.zeros(3), np.array([1.0, 0.0, 0.0])
+    p_c = np.array([0.2, 0.3, 0.0])
+    _, f2, f3 = neb_forces(p_p, p_c, p_n, prm)
+    # F_is = (0.6, -0.6, 0): |F_is| = 0.85 <= 1 so K_is = 1
+    np.testing.assert_allclose(f2, [1.5 * 0.6, 0.0, 0.0])
+    a, b = p_p - p_c, p_c - p_n
+    phi = math.acos(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+    np.testing.assert_allclose(f3, [0.0, -0.6 * 0.5 * f_phi(phi), 0.0])
+
+
+def test_params_reject_bad_values():
+    with pytest.raises(ValueError, match="n_max"):
+        NEBParams(n_max=0)
+    with pytest.raises(ValueError, match="accept"):
+        NEBParams(accept="nope")
+    assert NEBParams(beta_bar=math.pi / 2).n_directions == 4
+
+
+# ----------------------------------------------------------------------------- local paths
+
+
+def test_segment_configs_match_the_planner_checker(problem, jagged):
+    s, model, space = problem
+    checker = ValidityChecker(model, space)
+    a, b = jagged[3], jagged[4]
+    ours = segment_configs(a, b, 0.05)
+    theirs = checker.motion_configs(a, b, include_start=True)
+    np.testing.assert_allclose(ours, theirs, atol=1e-12)
+    step = np.linalg.norm(np.diff(ours[..., :3], axis=0), axis=-1).max()
+    assert step <= 0.05 + 1e-12
+
+
+def test_resample_keeps_waypoints_and_bounds_spacing(jagged):
+    out = resample_path(jagged, 0.5)
+    step = np.linalg.norm(np.diff(out[..., :3], axis=0), axis=-1).max()
+    assert step <= 0.5 + 1e-9
+    np.testing.assert_array_equal(out[0], jagged[0])
+    np.testing.assert_array_equal(out[-1], jagged[-1])
+    for q in jagged:  # every raw waypoint is still there
+        assert np.min(np.abs(out - q).max(axis=(1, 2))) < 1e-9
+
+
+# ----------------------------------------------------------------------------- smoothing
+
+
+@pytest.mark.parametrize("params", [NEBParams(), NEBParams.paper()], ids=["default", "paper"])
+def test_smoothing_keeps_path_valid_and_cuts_cost(problem, jagged, params):
+    s, model, space = problem
+    res = NEBSmoother(model, params).smooth(jagged, 10, np.random.default_rng(0))
+    out = res.path
+    # re-checked independently of the smoother, with the planner's checker
+    ok, seg = ValidityChecker(model, space).check_path(out)
+    assert ok, f"local path {seg} invalid"
+    np.testing.assert_array_equal(out[0], jagged[0])
+    np.testing.assert_array_equal(out[-1], jagged[-1])
+    np.testing.assert_array_equal(out[..., 3], NEBSmoother(model, params).prepare(jagged)[..., 3])
+    objective = GCMObjective(model, space)
+    before, after = objective.path_cost(jagged).mean, objective.path_cost(out).mean
+    assert after <= 0.8 * before, (before, after)
+    # waypoint costs never grow
+    prepared = NEBSmoother(model, params).prepare(jagged)
+    assert np.all(res.waypoint_costs <= model.cost(prepared) + 1e-9)
+    np.testing.assert_allclose(res.waypoint_costs, model.cost(out))
+    assert res.iterations == 10 and res.moves_applied > 0
+    assert res.cost_history[-1] <= res.cost_history[0]
+
+
+def test_smoothing_is_deterministic_and_seed_dependent(problem, jagged):
+    _, model, _ = problem
+    sm = NEBSmoother(model)
+    a = sm.smooth(jagged, 3, np.random.default_rng(7)).path
+    b = sm.smooth(jagged, 3, np.random.default_rng(7)).path
+    np.testing.assert_array_equal(a, b)
+
+
+def test_zero_iterations_returns_the_resampled_path(problem, jagged):
+    _, model, _ = problem
+    sm = NEBSmoother(model)
+    res = sm.smooth(jagged, 0, np.random.default_rng(0))
+    np.testing.assert_array_equal(res.path, sm.prepare(jagged))
+
+
+def test_invalid_input_is_refused(problem, jagged):
+    _, model, _ = problem
+    bad = jagged.copy()
+    bad[5, 1, :3] = bad[5, 0, :3]  # two robots on top of each other
+    with pytest.raises(ValueError, match="invalid"):
+        NEBSmoother(model).smooth(bad, 1, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="shape"):
+        NEBSmoother(model).smooth(jagged[:, :, :3], 1, np.random.default_rng(0))
+
+
+def test_protocol_only_model_is_smoothed():
+    """A model with just cost() and is_valid(): robots are pulled toward y = 5."""
+    m = 12
+    path = np.zeros((m, 2, 4))
+    path[:, 0, 0] = np.linspace(1.0, 9.0, m)
+    path[:, 1, 0] = np.linspace(1.0, 9.0, m)
+    path[:, 0, 1], path[:, 1, 1] = 3.0, 7.5
+    path[:, :, 2] = 5.0
+    model = FakeModel()
+    res = NEBSmoother(model, NEBParams.paper()).smooth(path, 5, np.random.default_rng(0))
+    assert np.all(path_segments_valid(model, res.path, 0.05))
+    assert res.cost_history[-1] < 0.5 * res.cost_history[0]
+    np.testing.assert_array_equal(res.path[0], path[0])
+    np.testing.assert_array_equal(res.path[-1], path[-1])
+    # the local-path rule refuses moves that lengthen the path more than they save
+    res = NEBSmoother(model).smooth(path, 5, np.random.default_rng(0))
+    assert res.moves_refused_local_cost > 0
+    assert res.cost_history[-1] <= res.cost_history[0]

@@ -1,0 +1,84 @@
+"""The world: measurements of a fleet among obstacles, single and batched."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gcm_env.dynamics.kinematic3d import BatchedKinematic3D, Kinematic3D
+from gcm_env.scenario import load_scenario
+from gcm_env.world import World, default_ray_directions
+
+
+def _world(name="academic", batch=None):
+    s = load_scenario(name)
+    dyn = Kinematic3D(s.n_robots) if batch is None else BatchedKinematic3D(batch, s.n_robots)
+    return s, World(s, dyn, ray_directions=default_ray_directions(), ray_range=2.0)
+
+
+def test_ray_directions_are_14_unit_vectors():
+    d = default_ray_directions()
+    assert d.shape == (14, 3)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert len({tuple(np.round(v, 9)) for v in d}) == 14
+
+
+def test_rays_see_the_bounds_walls():
+    s, w = _world("open")  # 20 x 10 x 4 m, no obstacles
+    q = np.array(s.start)
+    q[0, :3] = [0.5, 9.0, 3.5]
+    st = w.measure(q)
+    r = st.rays[0]
+    np.testing.assert_allclose(r[:6], [2.0, 0.5, 1.0, 2.0, 0.5, 2.0])  # +x -x +y -y +z -z
+    assert np.all(st.rays >= 0) and np.all(st.rays <= 2.0)
+
+
+def test_rays_see_obstacles():
+    s, w = _world("academic")  # wall A: box centred x=4, y in [0, 1], thickness 0.3
+    q = np.array(s.start)
+    q[0, :3] = [3.0, 0.5, 1.0]
+    st = w.measure(q)
+    np.testing.assert_allclose(st.rays[0, 0], 4.0 - 0.15 - 3.0, atol=1e-9)
+
+
+def test_cylinder_flags_and_bounds():
+    s, w = _world("open")
+    q = np.array(s.start)
+    q[1, :3] = q[0, :3] + [0.3, 0.0, 0.0]  # inside robot 0's alpha cylinder
+    q[3, :3] = [25.0, 5.0, 2.0]  # outside the 20 m bounds
+    st = w.measure(q)
+    assert st.in_cylinder.tolist() == [True, True, False, False]
+    assert st.in_bounds.tolist() == [True, True, True, False]
+    assert st.alpha[0] == 0.0 and st.lambda2 == 0.0
+    q[1, :3] = q[0, :3] + [0.3, 0.0, 0.9]  # above the cylinder: fine
+    q[3] = s.start[3]
+    st = w.measure(q)
+    assert not st.in_cylinder.any() and st.in_bounds.all()
+
+
+def test_offsets_and_clearance():
+    s, w = _world("academic")
+    st = w.measure(s.start)
+    p = s.start[:, :3]
+    np.testing.assert_allclose(st.offsets[1, 2], p[2] - p[1])
+    np.testing.assert_allclose(st.distances, np.linalg.norm(p[None] - p[:, None], axis=-1))
+    np.testing.assert_allclose(st.clearance, w.field.point_distances(p).min(axis=1))
+
+
+def test_batched_world_equals_single():
+    s, w1 = _world("academic")
+    _, wb = _world("academic", batch=3)
+    rng = np.random.default_rng(0)
+    qs = np.array(s.start) + rng.normal(0, 0.2, (3, s.n_robots, 4))
+    stb = wb.measure(qs)
+    for i in range(3):
+        st = w1.measure(qs[i])
+        for key in ("lambda2", "cost", "adjacency", "alpha", "clearance", "rays", "offsets"):
+            np.testing.assert_allclose(getattr(stb, key)[i], getattr(st, key), atol=1e-12)
+
+
+def test_is_admissible():
+    s, w = _world("academic")
+    assert w.is_admissible(s.start)
+    q = np.array(s.start)
+    q[0, :3] = [4.0, 0.5, 1.0]  # inside wall A
+    assert not w.is_admissible(q)
