@@ -13,8 +13,10 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install -q -c constraints.txt -e ".[rl,dev]"
 	touch $(STAMP)
 
+# Plan academic (T-RRT + GCM shooting), smooth (NEB, 10 sweeps), time-parameterise, plot.
 plan: $(STAMP)
-	.venv/bin/gcm show academic --out out/academic.png
+	.venv/bin/gcm plan academic --seed 0 --time-limit 60 --neb-iters 10 --out out/academic/plan.json
+	.venv/bin/gcm plot out/academic/plan.json --out out/academic
 
 test: $(STAMP)
 	$(PY) -m ruff check .

@@ -97,8 +97,12 @@ def smooth_runs(problem: Problem, path: np.ndarray, seed: int, params: NEBParams
         ok, seg = problem.checker.check_path(p)
         if not ok:
             raise RuntimeError(f"seed {seed}: NEB returned a path invalid at local path {seg}")
-        out[key] = {"cost": problem.objective.path_cost(p).mean, "time": t,
-                    "length": problem.space.path_length(p), "n_waypoints": len(p)}
+        out[key] = {
+            "cost": problem.objective.path_cost(p).mean,
+            "time": t,
+            "length": problem.space.path_length(p),
+            "n_waypoints": len(p),
+        }
     return out
 
 
@@ -109,9 +113,13 @@ def table_ii_iii(args, seeds: list[int]) -> dict:
         row: dict = {"seed": seed}
         t0 = time.perf_counter()
         path, st = plan_once(problem, seed, time_limit=args.time_limit)
-        row["raw"] = {"solved": path is not None, "time": time.perf_counter() - t0,
-                      "acceptance": st.acceptance_rate, "nodes": st.nodes,
-                      "iterations": st.iterations}
+        row["raw"] = {
+            "solved": path is not None,
+            "time": time.perf_counter() - t0,
+            "acceptance": st.acceptance_rate,
+            "nodes": st.nodes,
+            "iterations": st.iterations,
+        }
         if path is not None:
             row["raw"]["cost"] = problem.objective.path_cost(path).mean
             row["raw"]["length"] = problem.space.path_length(path)
@@ -120,18 +128,27 @@ def table_ii_iii(args, seeds: list[int]) -> dict:
         if args.budget > 0:
             t0 = time.perf_counter()
             apath, ast = plan_once(problem, seed, planner="atrrt", time_limit=args.budget)
-            row["atrrt"] = {"solved": apath is not None, "time": time.perf_counter() - t0,
-                            "nodes": ast.nodes, "iterations": ast.iterations,
-                            "stop_reason": ast.stop_reason,
-                            "cost": problem.objective.path_cost(apath).mean if apath is not None
-                            else None}
+            row["atrrt"] = {
+                "solved": apath is not None,
+                "time": time.perf_counter() - t0,
+                "nodes": ast.nodes,
+                "iterations": ast.iterations,
+                "stop_reason": ast.stop_reason,
+                "cost": problem.objective.path_cost(apath).mean if apath is not None else None,
+                "length": problem.space.path_length(apath) if apath is not None else None,
+            }
         if args.standard_budget > 0:
             t0 = time.perf_counter()
-            spath, sst = plan_once(problem, seed, sampler="standard",
-                                   time_limit=args.standard_budget)
-            row["standard"] = {"solved": spath is not None, "time": time.perf_counter() - t0,
-                               "acceptance": sst.acceptance_rate, "nodes": sst.nodes,
-                               "iterations": sst.iterations}
+            spath, sst = plan_once(
+                problem, seed, sampler="standard", time_limit=args.standard_budget
+            )
+            row["standard"] = {
+                "solved": spath is not None,
+                "time": time.perf_counter() - t0,
+                "acceptance": sst.acceptance_rate,
+                "nodes": sst.nodes,
+                "iterations": sst.iterations,
+            }
         rows.append(row)
         _progress(row)
     return {"rows": rows}
@@ -144,8 +161,12 @@ def forest(args, seeds: list[int]) -> dict:
         row: dict = {"seed": seed}
         t0 = time.perf_counter()
         path, st = plan_once(problem, seed, time_limit=args.forest_time_limit)
-        row["raw"] = {"solved": path is not None, "time": time.perf_counter() - t0,
-                      "acceptance": st.acceptance_rate, "nodes": st.nodes}
+        row["raw"] = {
+            "solved": path is not None,
+            "time": time.perf_counter() - t0,
+            "acceptance": st.acceptance_rate,
+            "nodes": st.nodes,
+        }
         if path is not None:
             row["raw"]["cost"] = problem.objective.path_cost(path).mean
             row["neb"] = smooth_runs(problem, path, seed, NEBParams())
@@ -178,59 +199,95 @@ def summarise(academic: dict, forest_res: dict | None, args) -> tuple[str, dict]
     summ: dict = {"academic": {}, "forest": {}}
     lines = []
     lines.append(f"### Table II: academic, {len(rows)} seeds ({len(solved)} solved)\n")
-    lines.append("| method | average cost | ratio to raw | time (s), mean | time (s), median "
-                 "| paper cost | paper ratio | paper time (s) |")
-    lines.append("|---|---|---|---|---|---|---|---|")
+    lines.append(
+        "| method | average cost | ratio to raw | path length ratio | time (s), mean "
+        "| time (s), median | paper cost | paper ratio | paper time (s) |"
+    )
+    lines.append("|---|---|---|---|---|---|---|---|---|")
+    raw_len = [r["raw"]["length"] for r in solved]
 
-    def add(name, key, costs, times, paper_key):
+    def add(name, key, costs, times, paper_key, lengths=None):
         c, t = _mean(costs), _mean(times)
         ratio = _mean([a / b for a, b in zip(costs, raw_c, strict=True)]) if costs else None
+        lrat = _mean([a / b for a, b in zip(lengths, raw_len, strict=True)]) if lengths else None
         pc, pt = PAPER_TABLE_II[paper_key]
         prat = pc / PAPER_TABLE_II["raw"][0]
-        lines.append(f"| {name} | {_fmt(c)} | {_fmt(ratio)} | {_fmt(t)} | {_fmt(_median(times))}"
-                     f" | {pc} | {prat:.2f} | {pt} |")
-        summ["academic"][key] = {"cost": c, "ratio_to_raw": ratio, "time_mean": t,
-                                 "time_median": _median(times)}
+        lines.append(
+            f"| {name} | {_fmt(c)} | {_fmt(ratio)} | {_fmt(lrat)} | {_fmt(t)} | "
+            f"{_fmt(_median(times))} | {pc} | {prat:.2f} | {pt} |"
+        )
+        summ["academic"][key] = {
+            "cost": c,
+            "ratio_to_raw": ratio,
+            "length_ratio": lrat,
+            "time_mean": t,
+            "time_median": _median(times),
+        }
 
-    add("raw T-RRT", "raw", raw_c, [r["raw"]["time"] for r in solved], "raw")
+    add("raw T-RRT", "raw", raw_c, [r["raw"]["time"] for r in solved], "raw", raw_len)
     for tag, label in (("neb", "NEB"), ("neb_paper", "paper-literal NEB")):
         for it in ("neb10", "neb100"):
-            add(f"+ {label} {it[3:]} (added time)", f"{tag}_{it}",
-                [r[tag][it]["cost"] for r in solved], [r[tag][it]["time"] for r in solved], it)
+            add(
+                f"+ {label} {it[3:]} (added time)",
+                f"{tag}_{it}",
+                [r[tag][it]["cost"] for r in solved],
+                [r[tag][it]["time"] for r in solved],
+                it,
+                [r[tag][it]["length"] for r in solved],
+            )
     at = [r["atrrt"] for r in solved if "atrrt" in r and r["atrrt"]["solved"]]
     if at and len(at) == len(solved):
-        add(f"AT-RRT ({args.budget:g} s budget)", "atrrt", [a["cost"] for a in at],
-            [a["time"] for a in at], "atrrt")
+        add(
+            f"AT-RRT ({args.budget:g} s budget)",
+            "atrrt",
+            [a["cost"] for a in at],
+            [a["time"] for a in at],
+            "atrrt",
+            [a["length"] for a in at],
+        )
     elif any("atrrt" in r for r in rows):
-        lines.append(f"| AT-RRT ({args.budget:g} s budget) | solved {len(at)}/{len(rows)} "
-                     "| - | - | - | 7.58 | 0.66 | 50956.9 |")
+        lines.append(
+            f"| AT-RRT ({args.budget:g} s budget) | solved {len(at)}/{len(rows)} "
+            "| - | - | - | - | 7.58 | 0.66 | 50956.9 |"
+        )
     lines.append("")
     lines.append("### Table III: GCM against standard shooting (academic T-RRT)\n")
-    lines.append("| sampler | success | time (s), mean of solved | time (s), median | node "
-                 "acceptance | paper time (s) | paper acceptance |")
+    lines.append(
+        "| sampler | success | time (s), mean of solved | time (s), median | node "
+        "acceptance | paper time (s) | paper acceptance |"
+    )
     lines.append("|---|---|---|---|---|---|---|")
-    for key, label, budget in (("raw", "GCM", args.time_limit),
-                               ("standard", "standard", args.standard_budget)):
+    for key, label, budget in (
+        ("raw", "GCM", args.time_limit),
+        ("standard", "standard", args.standard_budget),
+    ):
         rs = [r[key] for r in rows if key in r]
         if not rs:
             continue
         ok = [x for x in rs if x["solved"]]
         acc = _mean([x["acceptance"] for x in rs])
         pt, pa = PAPER_TABLE_III["gcm" if key == "raw" else "standard"]
-        lines.append(f"| {label} ({budget:g} s budget) | {len(ok)}/{len(rs)} | "
-                     f"{_fmt(_mean([x['time'] for x in ok]))} | "
-                     f"{_fmt(_median([x['time'] for x in ok]))} | "
-                     f"{_fmt(100 * acc if acc is not None else None)} % | {pt} | {100 * pa:.1f} % |")
+        lines.append(
+            f"| {label} ({budget:g} s budget) | {len(ok)}/{len(rs)} | "
+            f"{_fmt(_mean([x['time'] for x in ok]))} | "
+            f"{_fmt(_median([x['time'] for x in ok]))} | "
+            f"{_fmt(100 * acc if acc is not None else None)} % | {pt} | {100 * pa:.1f} % |"
+        )
         summ["academic"][f"sampler_{label}"] = {
-            "success": len(ok), "runs": len(rs), "acceptance": acc,
+            "success": len(ok),
+            "runs": len(rs),
+            "acceptance": acc,
             "time_mean": _mean([x["time"] for x in ok]),
-            "time_median": _median([x["time"] for x in ok])}
+            "time_median": _median([x["time"] for x in ok]),
+        }
     if forest_res is not None:
         frows = forest_res["rows"]
         fs = [r for r in frows if r["raw"]["solved"]]
         lines.append("")
-        lines.append(f"### Forest: {len(frows)} seeds ({len(fs)} solved, "
-                     f"{args.forest_time_limit:g} s budget)\n")
+        lines.append(
+            f"### Forest: {len(frows)} seeds ({len(fs)} solved, "
+            f"{args.forest_time_limit:g} s budget)\n"
+        )
         lines.append("| method | average cost | ratio to raw | time (s), mean | time (s), median |")
         lines.append("|---|---|---|---|---|")
         fraw = [r["raw"]["cost"] for r in fs]
@@ -242,10 +299,16 @@ def summarise(academic: dict, forest_res: dict | None, args) -> tuple[str, dict]
             cs = [get(r)["cost"] for r in fs]
             ts = [get(r)["time"] for r in fs]
             ratio = _mean([a / b for a, b in zip(cs, fraw, strict=True)]) if cs else None
-            lines.append(f"| {label} | {_fmt(_mean(cs))} | {_fmt(ratio)} | {_fmt(_mean(ts))} | "
-                         f"{_fmt(_median(ts))} |")
-            summ["forest"][key] = {"cost": _mean(cs), "ratio_to_raw": ratio,
-                                   "time_mean": _mean(ts), "time_median": _median(ts)}
+            lines.append(
+                f"| {label} | {_fmt(_mean(cs))} | {_fmt(ratio)} | {_fmt(_mean(ts))} | "
+                f"{_fmt(_median(ts))} |"
+            )
+            summ["forest"][key] = {
+                "cost": _mean(cs),
+                "ratio_to_raw": ratio,
+                "time_mean": _mean(ts),
+                "time_median": _median(ts),
+            }
         summ["forest"]["success"] = f"{len(fs)}/{len(frows)}"
     return "\n".join(lines), summ
 
@@ -253,15 +316,26 @@ def summarise(academic: dict, forest_res: dict | None, args) -> tuple[str, dict]
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=10, help="seeds 0..S-1 on academic")
-    ap.add_argument("--budget", type=float, default=60.0,
-                    help="AT-RRT wall-time budget per seed, s (0: skip AT-RRT)")
+    ap.add_argument(
+        "--budget",
+        type=float,
+        default=60.0,
+        help="AT-RRT wall-time budget per seed, s (0: skip AT-RRT)",
+    )
     ap.add_argument("--time-limit", type=float, default=60.0, help="T-RRT budget per seed, s")
-    ap.add_argument("--standard-budget", type=float, default=60.0,
-                    help="standard-shooting T-RRT budget per seed, s (0: skip)")
+    ap.add_argument(
+        "--standard-budget",
+        type=float,
+        default=60.0,
+        help="standard-shooting T-RRT budget per seed, s (0: skip)",
+    )
     ap.add_argument("--forest-seeds", type=int, default=3, help="seeds on forest (0: skip)")
     ap.add_argument("--forest-time-limit", type=float, default=300.0, help="forest budget, s")
-    ap.add_argument("--quick", action="store_true",
-                    help="3 seeds, 10 s AT-RRT / standard budgets, 1 forest seed")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="3 seeds, 10 s AT-RRT / standard budgets, 1 forest seed",
+    )
     ap.add_argument("--out", type=Path, default=None, help="write the results as JSON here")
     args = ap.parse_args(argv)
     if args.quick:
@@ -277,18 +351,32 @@ def main(argv: list[str] | None = None) -> int:
     info["loadavg_end"] = list(os.getloadavg())
     info["wall_s"] = time.perf_counter() - t0
     cmd = "PYTHONPATH=. .venv/bin/python benchmarks/paper_tables.py " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+        sys.argv[1:] if argv is None else argv
+    )
     print(f"Command: `{cmd}`\n")
-    print(f"Machine: {info['platform']}, {info['cpu']}, {info['nproc']} cores, load average "
-          f"{info['loadavg'][0]:.2f} at start, {info['loadavg_end'][0]:.2f} at end; "
-          f"wall {info['wall_s']:.0f} s\n")
+    print(
+        f"Machine: {info['platform']}, {info['cpu']}, {info['nproc']} cores, load average "
+        f"{info['loadavg'][0]:.2f} at start, {info['loadavg_end'][0]:.2f} at end; "
+        f"wall {info['wall_s']:.0f} s\n"
+    )
     print(text)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_name(f".{args.out.name}.tmp")
-        tmp.write_text(json.dumps({"machine": info, "args": vars(args) | {"out": str(args.out)},
-                                   "command": cmd, "summary": summ, "academic": academic,
-                                   "forest": forest_res}, indent=1, default=float))
+        tmp.write_text(
+            json.dumps(
+                {
+                    "machine": info,
+                    "args": vars(args) | {"out": str(args.out)},
+                    "command": cmd,
+                    "summary": summ,
+                    "academic": academic,
+                    "forest": forest_res,
+                },
+                indent=1,
+                default=float,
+            )
+        )
         os.replace(tmp, args.out)
     return 0
 

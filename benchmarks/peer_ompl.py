@@ -21,8 +21,8 @@ runtime never shares an interpreter with ours. Both planners see the same proble
   times farther in that norm), goal bias 0.05, initial temperature 100, frontier node ratio
   ``rho = 0.1`` and frontier threshold = the range (a refinement step reaches its sample), and
   temperature change factor ``0.1 ln 2`` (our ``T *= 2^0.1`` on a rejection).
-* **seeds**: ``ompl.util.RNG.setSeed(seed)`` in a fresh process per run; ours
-  ``numpy.random.default_rng(seed)``.
+* **seeds**: ``ompl.util.RNG.setSeed(seed + 1)`` in a fresh process per run (OMPL turns seed 0
+  into 1); ours ``numpy.random.default_rng(seed)``.
 
 Each returned path is re-checked with OUR ``ValidityChecker`` at 0.05 m and scored with OUR
 ``GCMObjective.path_cost`` (arc-length resampled average cost). Times are wall-clock seconds of
@@ -68,7 +68,7 @@ def run_worker(args: argparse.Namespace) -> None:
     from ompl import geometric as og
     from ompl import util as ou
 
-    ou.RNG.setSeed(int(args.seed))
+    ou.RNG.setSeed(int(args.seed) + 1)  # OMPL refuses seed 0 (it would use 1)
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
 
     from baselines.pipeline import build_problem
@@ -148,9 +148,15 @@ def run_worker(args: argparse.Namespace) -> None:
     t0 = time.perf_counter()
     status = planner.solve(float(args.time_limit))
     elapsed = time.perf_counter() - t0
-    out: dict = {"seed": args.seed, "validator": args.validator, "status": str(status),
-                 "solved": bool(pdef.hasExactSolution()), "time": elapsed, "range": rng,
-                 **counts}
+    out: dict = {
+        "seed": args.seed,
+        "validator": args.validator,
+        "status": str(status),
+        "solved": bool(pdef.hasExactSolution()),
+        "time": elapsed,
+        "range": rng,
+        **counts,
+    }
     pd = ob.PlannerData(si)
     planner.getPlannerData(pd)
     out["nodes"] = int(pd.numVertices())
@@ -179,29 +185,62 @@ def run_worker(args: argparse.Namespace) -> None:
 def _ompl(args, seed: int, validator: str) -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    cmd = [str(args.ompl_python), str(Path(__file__).resolve()), "--worker",
-           "--scenario", args.scenario, "--seed", str(seed), "--validator", validator,
-           "--time-limit", str(args.time_limit), "--range", str(args.range),
-           "--resolution", str(args.resolution)]
+    cmd = [
+        str(args.ompl_python),
+        str(Path(__file__).resolve()),
+        "--worker",
+        "--scenario",
+        args.scenario,
+        "--seed",
+        str(seed),
+        "--validator",
+        validator,
+        "--time-limit",
+        str(args.time_limit),
+        "--range",
+        str(args.range),
+        "--resolution",
+        str(args.resolution),
+    ]
     try:
-        p = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=REPO,
-                           timeout=args.time_limit * 1.5 + 60)
+        p = subprocess.run(
+            cmd,
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=REPO,
+            timeout=args.time_limit * 1.5 + 60,
+        )
     except subprocess.TimeoutExpired:
-        return {"seed": seed, "validator": validator, "solved": False, "time": None,
-                "error": "worker timed out"}
+        return {
+            "seed": seed,
+            "validator": validator,
+            "solved": False,
+            "time": None,
+            "error": "worker timed out",
+        }
     lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
     if not lines:
-        return {"seed": seed, "validator": validator, "solved": False, "time": None,
-                "error": f"worker rc={p.returncode}: {p.stderr.strip()[-400:]}"}
+        return {
+            "seed": seed,
+            "validator": validator,
+            "solved": False,
+            "time": None,
+            "error": f"worker rc={p.returncode}: {p.stderr.strip()[-400:]}",
+        }
     return json.loads(lines[-1])
 
 
 def _score(problem, path) -> dict:
     path = np.asarray(path, dtype=float)
     ok, seg = problem.checker.check_path(path)
-    return {"cost": problem.objective.path_cost(path).mean, "valid": bool(ok),
-            "first_invalid_segment": seg, "n_waypoints": len(path),
-            "length": problem.space.path_length(path)}
+    return {
+        "cost": problem.objective.path_cost(path).mean,
+        "valid": bool(ok),
+        "first_invalid_segment": seg,
+        "n_waypoints": len(path),
+        "length": problem.space.path_length(path),
+    }
 
 
 def _med(xs):
@@ -224,13 +263,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=10, help="seeds 0..S-1")
     ap.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--time-limit", type=float, default=60.0, help="budget per run, s")
-    ap.add_argument("--validators", default="batched,discrete",
-                    help="OMPL motion validators to run: batched, discrete (comma separated)")
+    ap.add_argument(
+        "--validators",
+        default="batched,discrete",
+        help="OMPL motion validators to run: batched, discrete (comma separated)",
+    )
     ap.add_argument("--validator", default="batched", help=argparse.SUPPRESS)
-    ap.add_argument("--range", type=float, default=0.0,
-                    help="OMPL range in the 3N-space norm, m (0: delta * sqrt(N))")
+    ap.add_argument(
+        "--range",
+        type=float,
+        default=0.0,
+        help="OMPL range in the 3N-space norm, m (0: delta * sqrt(N))",
+    )
     ap.add_argument("--resolution", type=float, default=0.05, help="motion check resolution, m")
     ap.add_argument("--ompl-python", type=Path, default=REPO / ".venv-ompl" / "bin" / "python")
+    ap.add_argument(
+        "--with-mono",
+        action="store_true",
+        help="also run our mono-directional T-RRT (OMPL's TRRT is mono-directional)",
+    )
     ap.add_argument("--out", type=Path, default=None, help="write JSON results here")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -238,8 +289,10 @@ def main(argv: list[str] | None = None) -> int:
         run_worker(args)
         return 0
     if not args.ompl_python.exists():
-        print(f"no OMPL interpreter at {args.ompl_python}; see the module docstring for the "
-              "set-up", file=sys.stderr)
+        print(
+            f"no OMPL interpreter at {args.ompl_python}; see the module docstring for the set-up",
+            file=sys.stderr,
+        )
         return 2
 
     from baselines.pipeline import build_problem, make_planner
@@ -250,17 +303,22 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"unknown validator {v!r}")
     problem = build_problem(args.scenario)
     s = problem.scenario
+    ours_names = ["trrt", "trrt-mono"] if args.with_mono else ["trrt"]
     load0 = os.getloadavg()
     rows = []
     for seed in range(args.seeds):
         row: dict = {"seed": seed}
-        for name in ("trrt", "trrt-mono"):
+        for name in ours_names:
             planner = make_planner(problem, name)
             t0 = time.perf_counter()
-            res = planner.solve(s.start, s.goal, time_limit=args.time_limit,
-                                rng=np.random.default_rng(seed))
-            r = {"solved": res.path is not None, "time": time.perf_counter() - t0,
-                 "nodes": res.stats.nodes}
+            res = planner.solve(
+                s.start, s.goal, time_limit=args.time_limit, rng=np.random.default_rng(seed)
+            )
+            r = {
+                "solved": res.path is not None,
+                "time": time.perf_counter() - t0,
+                "nodes": res.stats.nodes,
+            }
             if res.path is not None:
                 r |= _score(problem, res.path)
             row[name] = r
@@ -270,58 +328,92 @@ def main(argv: list[str] | None = None) -> int:
                 o |= _score(problem, o.pop("path"))
             row[f"ompl-{v}"] = o
         rows.append(row)
-        print(f"[seed {seed}] " + " ".join(
-            f"{k}: {'ok' if x.get('solved') else 'FAIL'} t={_f(x.get('time'))} "
-            f"c={_f(x.get('cost'))}" for k, x in row.items() if k != "seed"),
-            file=sys.stderr, flush=True)
-    methods = ["trrt", "trrt-mono"] + [f"ompl-{v}" for v in validators]
-    labels = {"trrt": "ours, T-RRT (bidirectional, default)", "trrt-mono": "ours, T-RRT mono",
-              "ompl-batched": "OMPL TRRT, our batched motion check",
-              "ompl-discrete": "OMPL TRRT, DiscreteMotionValidator"}
+        print(
+            f"[seed {seed}] "
+            + " ".join(
+                f"{k}: {'ok' if x.get('solved') else 'FAIL'} t={_f(x.get('time'))} "
+                f"c={_f(x.get('cost'))}"
+                for k, x in row.items()
+                if k != "seed"
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
+    methods = ours_names + [f"ompl-{v}" for v in validators]
+    labels = {
+        "trrt": "ours, T-RRT (bidirectional, default)",
+        "trrt-mono": "ours, T-RRT mono",
+        "ompl-batched": "OMPL TRRT, our batched motion check",
+        "ompl-discrete": "OMPL TRRT, DiscreteMotionValidator",
+    }
     ours_t = [r["trrt"]["time"] if r["trrt"]["solved"] else None for r in rows]
     ours_c = [r["trrt"].get("cost") for r in rows]
     summary = {}
-    lines = [f"### OMPL 1.7.0 TRRT vs ours: {args.scenario}, {args.seeds} seeds, "
-             f"{args.time_limit:g} s budget\n",
-             "| planner | solved | valid (our check) | time to first solution (s), median | "
-             "mean | average cost, mean | time ratio to ours (median of per-seed) | "
-             "cost ratio to ours (mean) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"### OMPL 1.7.0 TRRT vs ours: {args.scenario}, {args.seeds} seeds, "
+        f"{args.time_limit:g} s budget\n",
+        "| planner | solved | valid (our check) | time to first solution (s), median | "
+        "mean | average cost, mean | time ratio to ours (median of per-seed) | "
+        "cost ratio to ours (mean) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for m in methods:
         xs = [r[m] for r in rows]
         ok = [x for x in xs if x.get("solved")]
         times = [x["time"] for x in ok]
         costs = [x["cost"] for x in ok]
-        tr = [x["time"] / t for x, t in zip(xs, ours_t, strict=True)
-              if x.get("solved") and t]
-        cr = [x["cost"] / c for x, c in zip(xs, ours_c, strict=True)
-              if x.get("solved") and c]
+        tr = [x["time"] / t for x, t in zip(xs, ours_t, strict=True) if x.get("solved") and t]
+        cr = [x["cost"] / c for x, c in zip(xs, ours_c, strict=True) if x.get("solved") and c]
         valid = sum(1 for x in ok if x.get("valid"))
-        summary[m] = {"solved": len(ok), "runs": len(xs), "valid": valid,
-                      "time_median": _med(times), "time_mean": _mean(times),
-                      "cost_mean": _mean(costs), "time_ratio_median": _med(tr),
-                      "cost_ratio_mean": _mean(cr)}
-        lines.append(f"| {labels[m]} | {len(ok)}/{len(xs)} | {valid}/{len(ok)} | "
-                     f"{_f(_med(times))} | {_f(_mean(times))} | {_f(_mean(costs))} | "
-                     f"{_f(_med(tr))} | {_f(_mean(cr))} |")
+        summary[m] = {
+            "solved": len(ok),
+            "runs": len(xs),
+            "valid": valid,
+            "time_median": _med(times),
+            "time_mean": _mean(times),
+            "cost_mean": _mean(costs),
+            "time_ratio_median": _med(tr),
+            "cost_ratio_mean": _mean(cr),
+        }
+        lines.append(
+            f"| {labels[m]} | {len(ok)}/{len(xs)} | {valid}/{len(ok)} | "
+            f"{_f(_med(times))} | {_f(_mean(times))} | {_f(_mean(costs))} | "
+            f"{_f(_med(tr))} | {_f(_mean(cr))} |"
+        )
     cpu = "unknown"
     try:
-        cpu = next(ln.split(":", 1)[1].strip() for ln in
-                   Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("model name"))
+        cpu = next(
+            ln.split(":", 1)[1].strip()
+            for ln in Path("/proc/cpuinfo").read_text().splitlines()
+            if ln.startswith("model name")
+        )
     except (OSError, StopIteration):
         pass
     cmd = "PYTHONPATH=. .venv/bin/python benchmarks/peer_ompl.py " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+        sys.argv[1:] if argv is None else argv
+    )
     print(f"Command: `{cmd}`\n")
-    print(f"Machine: {cpu}, {os.cpu_count()} cores, load average {load0[0]:.2f} at start, "
-          f"{os.getloadavg()[0]:.2f} at end\n")
+    print(
+        f"Machine: {cpu}, {os.cpu_count()} cores, load average {load0[0]:.2f} at start, "
+        f"{os.getloadavg()[0]:.2f} at end\n"
+    )
     print("\n".join(lines))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_name(f".{args.out.name}.tmp")
-        tmp.write_text(json.dumps({"command": cmd, "summary": summary, "rows": rows,
-                                   "loadavg_start": load0, "cpu": cpu}, indent=1,
-                                  default=float))
+        tmp.write_text(
+            json.dumps(
+                {
+                    "command": cmd,
+                    "summary": summary,
+                    "rows": rows,
+                    "loadavg_start": load0,
+                    "cpu": cpu,
+                },
+                indent=1,
+                default=float,
+            )
+        )
         os.replace(tmp, args.out)
     return 0
 

@@ -1,0 +1,785 @@
+"""T-RRT: the transition-based RRT for continuous cost spaces.
+
+Jaillet, Cortés, Siméon, "Sampling-based path planning on configuration-space costmaps",
+IEEE T-RO 2010 (T-RRT, the original transition test and minimal expansion control);
+Devaurs, Siméon, Cortés, "Enhancing the transition-based RRT to deal with complex cost spaces",
+ICRA 2013 (the enhanced transition test, the default here as in Move3D and OMPL) and
+"Optimal path planning in complex cost spaces with sampling-based algorithms", T-ASE 2016
+(bidirectional T-RRT). The algorithm is gcm-model.md section 5.
+
+One iteration (phases numbered as in :meth:`TRRT._run_batch` and :meth:`TRRT._iterate`):
+
+1. sample ``q_rand`` (the target root with probability ``goal_bias``, else the sampler);
+2. ``q_near`` = nearest node of the growing tree (metric of :class:`FleetSpace`);
+3. step at most ``delta`` (largest motion of any robot) toward ``q_rand``;
+4. reject if the local path is invalid (checked at the checker's resolution, one batched call);
+5. minimal expansion control: a refinement step (``q_rand`` reached within ``delta``) is
+   rejected while refinement nodes exceed ``rho`` of the tree's nodes;
+6. transition test (enhanced or original);
+7. add the node;
+8. try to connect it: mono, to the goal when within ``connect_factor * delta`` along a valid
+   local path whose cost is monotone between its two ends (the spec's rule; see
+   :meth:`TRRT._try_connect` for the direction); bi, by default BiT-RRT's greedy connection
+   (Devaurs 2016, OMPL's ``BiTRRT``): the other tree extends from its nearest node toward the
+   new node in ``delta`` steps, each valid and accepted by that tree's own transition test,
+   until it reaches it (``connect="direct"`` gives the spec's single local path instead).
+
+Choice: bidirectional with greedy connection is the default because it is what meets the
+project's time target on ``academic`` (median iterations to a path about 25 % fewer than with
+``"direct"``, and the mono tree often fails within 20 s there: the goal formation around a pole
+is hard to enter from one side).
+
+Speed: the per-iteration work that does not depend on the tree's growth is done for
+``batch_size`` iterations at once (samples, nearest neighbours, steps, and the validity of the
+step ends in one model call); the iterations are then processed in order, and an iteration whose
+nearest node changed because an earlier one of the batch added a nearer node is recomputed. So
+every iteration sees exactly the tree that sequential T-RRT would; only the order in which the
+generator's numbers are drawn differs. A step whose end is valid is then checked whole.
+
+Departures from the papers, all parameters: ``delta`` is measured as the largest
+motion of any one robot (not the fleet metric), so it means the same for 4 or 40 robots; the
+refinement counter counts nodes actually added by refinement steps (OMPL counts before the
+transition test); a goal reached exactly by a step counts as a solution like a connection.
+
+The planner sees only a :class:`FleetSpace`, a :class:`ValidityChecker`, a
+:class:`GCMObjective` and a sampler; it imports no geometry.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from baselines.cost import GCMObjective
+from baselines.sampling import Sampler
+from baselines.space import FleetSpace, wrap_angle
+from baselines.validity import MotionCheck, ValidityChecker
+
+TRANSITIONS = ("enhanced", "original")
+CONNECTS = ("greedy", "direct")
+
+
+@dataclass(frozen=True)
+class TRRTParams:
+    """Tunables of T-RRT, with units and defaults.
+
+    Attributes:
+        delta: largest motion of any robot per extension step, m (> 0). Default 0.75: three
+            times the robot keep-out ``d_m`` and well under the range ``D = 2.5``, so one step
+            cannot jump across a thin wall or break a link outright; 15 checks at 0.05 m.
+        goal_bias: probability of sampling the goal (or the other tree's root), [0, 1].
+        rho: largest fraction of refinement nodes (minimal expansion control), [0, 1].
+        transition: ``"enhanced"`` (Devaurs 2013, default) or ``"original"`` (Jaillet 2010).
+        bidirectional: grow a tree from the start and one from the goal (default True).
+        connect: how a new node is joined to the other tree (bidirectional only; the mono tree
+            always connects ``"direct"`` to the goal). ``"direct"``: the spec's single local
+            path when the nearest node is within ``connect_factor * delta``, its cost monotone
+            between its ends. ``"greedy"`` (default): BiT-RRT's connection as in Devaurs 2016
+            and OMPL's ``BiTRRT``: the other tree extends from its nearest node toward the new
+            node in steps of ``delta``, each step a valid local path that passes that tree's
+            transition test, until it reaches the node or a step fails (at most
+            ``max_connect_steps``).
+        connect_factor: try to connect when the target is within this many ``delta``.
+        max_connect_steps: longest greedy connection, in steps.
+        connect_tolerance: slack on the monotone-cost test of a connection, cost units.
+        init_temperature: initial temperature ``T`` of each tree, cost units (OMPL's 100).
+        temperature_exponent: enhanced test: ``T <- T * 2**temperature_exponent`` on reject.
+        range_fraction: enhanced test: ``T <- T / 2**((c_j - c_i) / (range_fraction * range))``.
+        n_fail_max: original test: double ``T`` after this many consecutive failures.
+        cost_threshold: reject any new node costlier than this (default: no threshold).
+        initial_capacity: preallocated nodes per tree (grows by doubling).
+        batch_size: iterations prepared at once (speed only; see the module docstring).
+    """
+
+    delta: float = 0.75
+    goal_bias: float = 0.05
+    rho: float = 0.1
+    transition: str = "enhanced"
+    bidirectional: bool = True
+    connect: str = "greedy"
+    connect_factor: float = 3.0
+    max_connect_steps: int = 50
+    connect_tolerance: float = 1e-9
+    init_temperature: float = 100.0
+    temperature_exponent: float = 0.1
+    range_fraction: float = 0.1
+    n_fail_max: int = 10
+    cost_threshold: float = math.inf
+    initial_capacity: int = 1024
+    batch_size: int = 16
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.delta) and self.delta > 0):
+            raise ValueError(f"delta must be finite and > 0 m, got {self.delta}")
+        for name in ("goal_bias", "rho"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {v}")
+        if self.transition not in TRANSITIONS:
+            raise ValueError(f"transition must be one of {TRANSITIONS}, got {self.transition!r}")
+        if self.connect not in CONNECTS:
+            raise ValueError(f"connect must be one of {CONNECTS}, got {self.connect!r}")
+        if self.max_connect_steps < 1:
+            raise ValueError(f"max_connect_steps must be >= 1, got {self.max_connect_steps}")
+        if not self.connect_factor >= 0:
+            raise ValueError(f"connect_factor must be >= 0, got {self.connect_factor}")
+        for name in ("init_temperature", "range_fraction"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+        if self.n_fail_max < 1 or self.initial_capacity < 2:
+            raise ValueError(
+                f"n_fail_max must be >= 1 and initial_capacity >= 2, got {self.n_fail_max}, "
+                f"{self.initial_capacity}"
+            )
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        if math.isinf(d["cost_threshold"]):
+            d["cost_threshold"] = None  # JSON has no infinity
+        return d
+
+
+@dataclass
+class PlannerStats:
+    """What a planner run did, and why it stopped.
+
+    ``accepted`` counts nodes added by extension steps; the ``rejected_*`` counters split the
+    other extension attempts by the first test that failed. ``acceptance_rate`` is the paper's
+    "node acceptance" (Table III). Times are seconds of wall time from the start of ``solve``.
+    """
+
+    planner: str
+    solved: bool = False
+    # solved | time_limit | iteration_limit | node_limit | stopped | invalid_start | invalid_goal
+    stop_reason: str = ""
+    failure: str | None = None  # why no path, in words
+    iterations: int = 0
+    nodes: int = 0
+    nodes_per_tree: list[int] = field(default_factory=list)
+    accepted: int = 0
+    rejected_invalid: int = 0
+    rejected_expansion: int = 0
+    rejected_transition: int = 0
+    rejected_cost_threshold: int = 0
+    null_steps: int = 0  # samples equal to their nearest node (no step, not an attempt)
+    connect_attempts: int = 0
+    connect_rejected_invalid: int = 0
+    connect_rejected_cost: int = 0
+    connect_nodes: int = 0  # nodes added by greedy connection steps
+    time_to_first_solution: float | None = None
+    iterations_to_first_solution: int | None = None
+    elapsed: float = 0.0
+    temperatures: list[float] = field(default_factory=list)
+    model_evaluations: int = 0
+    cycles_added: int = 0
+    first_solution_cost: float | None = None  # AT-RRT: graph cost of the first path
+    best_solution_cost: float | None = None  # AT-RRT: graph cost of the returned path
+
+    @property
+    def rejected(self) -> int:
+        return (
+            self.rejected_invalid
+            + self.rejected_expansion
+            + self.rejected_transition
+            + self.rejected_cost_threshold
+        )
+
+    @property
+    def acceptance_rate(self) -> float:
+        """Accepted extension nodes over all extension attempts (0 when none)."""
+        total = self.accepted + self.rejected
+        return self.accepted / total if total else 0.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["rejected"] = self.rejected
+        d["acceptance_rate"] = self.acceptance_rate
+        return d
+
+
+@dataclass
+class PlanResult:
+    """A planner's answer: a path (None when none was found) and the statistics.
+
+    Attributes:
+        path: (M, N, 4) waypoints from start to goal; each consecutive pair is a valid local
+            path at the checker's resolution. None when unsolved.
+        costs: (M,) state costs of the waypoints.
+        lambda2: (M,) their ``lambda2``.
+        stats: :class:`PlannerStats`.
+    """
+
+    path: np.ndarray | None
+    costs: np.ndarray | None
+    lambda2: np.ndarray | None
+    stats: PlannerStats
+
+    @property
+    def solved(self) -> bool:
+        return self.path is not None
+
+
+class _Tree:
+    """Nodes in preallocated growing buffers, with a vectorised nearest-neighbour query."""
+
+    def __init__(self, n_robots: int, capacity: int, yaw_weight: float, temperature: float):
+        self.n_robots = n_robots
+        self.yaw_weight = yaw_weight
+        self.n = 0
+        self.q = np.empty((capacity, n_robots, 4))
+        self.pos = np.empty((capacity, 3 * n_robots))  # flat positions, for distances
+        self.pos_sq = np.empty(capacity)  # their squared norms
+        self.cost = np.empty(capacity)
+        self.lam = np.empty(capacity)
+        self.parent = np.empty(capacity, dtype=np.int64)
+        self.gid = np.empty(capacity, dtype=np.int64)  # global node id (AT-RRT graph)
+        self.n_refine = 0
+        self.temperature = temperature
+        self.n_fail = 0
+        self.c_min = math.inf
+        self.c_max = -math.inf
+
+    def _grow(self) -> None:
+        cap = 2 * len(self.cost)
+        for name in ("q", "pos", "pos_sq", "cost", "lam", "parent", "gid"):
+            old = getattr(self, name)
+            new = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
+            new[: self.n] = old[: self.n]
+            setattr(self, name, new)
+
+    def add(self, q: np.ndarray, cost: float, lam: float, parent: int, gid: int) -> int:
+        if self.n == len(self.cost):
+            self._grow()
+        i = self.n
+        self.q[i] = q
+        self.pos[i] = q[:, :3].ravel()
+        self.pos_sq[i] = self.pos[i] @ self.pos[i]
+        self.cost[i] = cost
+        self.lam[i] = lam
+        self.parent[i] = parent
+        self.gid[i] = gid
+        self.n += 1
+        self.c_min = min(self.c_min, cost)
+        self.c_max = max(self.c_max, cost)
+        return i
+
+    def sq_distances_many(self, qs: np.ndarray, lo: int = 0) -> np.ndarray:
+        """Squared metric distances from nodes ``lo..n-1`` to each of ``qs`` (K, N, 4): (n-lo, K).
+
+        Positions by one matrix product (``|P|^2 - 2 P.X + |X|^2``), yaw by wrapped
+        differences, so the metric is exactly :meth:`FleetSpace.distance` squared.
+        """
+        n = self.n
+        x = qs[:, :, :3].reshape(len(qs), -1)
+        d2 = self.pos_sq[lo:n, None] - 2.0 * (self.pos[lo:n] @ x.T) + np.einsum("ij,ij->i", x, x)
+        if self.yaw_weight > 0:
+            dy = wrap_angle(self.q[lo:n, None, :, 3] - qs[None, :, :, 3])
+            d2 += (self.yaw_weight**2) * np.einsum("ijk,ijk->ij", dy, dy)
+        return np.maximum(d2, 0.0)
+
+    def nearest_many(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest node of each of ``qs`` (K, N, 4): ``(index (K,), squared distance (K,))``."""
+        d2 = self.sq_distances_many(qs)
+        idx = np.argmin(d2, axis=0)
+        return idx, d2[idx, np.arange(len(qs))]
+
+    def nearest(self, q: np.ndarray) -> int:
+        return int(self.nearest_many(q[None])[0][0])
+
+    def max_motions(self, q: np.ndarray) -> np.ndarray:
+        """Largest single-robot motion (yaw weighted) from every node to ``q``: (n,)."""
+        n = self.n
+        dp = (self.pos[:n] - q[:, :3].ravel()).reshape(n, self.n_robots, 3)
+        d2 = np.einsum("ijk,ijk->ij", dp, dp)
+        if self.yaw_weight > 0:
+            d2 += (wrap_angle(self.q[:n, :, 3] - q[:, 3]) * self.yaw_weight) ** 2
+        return np.sqrt(d2.max(axis=1))
+
+    def branch(self, i: int) -> list[int]:
+        """Node indices from ``i`` up to the root (inclusive)."""
+        out = [i]
+        while self.parent[out[-1]] >= 0:
+            out.append(int(self.parent[out[-1]]))
+        return out
+
+
+@dataclass
+class _Search:
+    """Mutable state of one ``solve`` call."""
+
+    trees: list[_Tree]
+    rng: np.random.Generator
+    stats: PlannerStats
+    t0: float
+    goal: np.ndarray
+    goal_cost: float
+    goal_lam: float
+    mean_endpoint_cost: float
+    n_global: int = 0
+    # a connection: (tree_a, node_a, tree_b, node_b, check)
+    connection: tuple | None = None
+    active: int = 0
+    extra: dict = field(default_factory=dict)  # subclasses' state (AT-RRT's graph)
+
+    def new_gid(self) -> int:
+        self.n_global += 1
+        return self.n_global - 1
+
+
+class TRRT:
+    """Transition-based RRT (mono- or bidirectional) for the GCM cost.
+
+    Args:
+        space: the fleet space (metric, steering).
+        checker: configuration and local-path validity (also returns costs).
+        objective: the cost objective (edge costs, for AT-RRT; path figures).
+        sampler: a shooting function (:class:`GCMSampler` or :class:`StandardSampler`).
+        params: :class:`TRRTParams`.
+    """
+
+    name = "trrt"
+
+    def __init__(
+        self,
+        space: FleetSpace,
+        checker: ValidityChecker,
+        objective: GCMObjective,
+        sampler: Sampler,
+        params: TRRTParams | None = None,
+    ) -> None:
+        self.space = space
+        self.checker = checker
+        self.objective = objective
+        self.sampler = sampler
+        self.params = params or TRRTParams()
+
+    # ------------------------------------------------------------------ public API
+
+    def solve(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        *,
+        time_limit: float | None = 60.0,
+        max_iterations: int | None = None,
+        rng: np.random.Generator | int | None = None,
+        stop: Callable[[], bool] | None = None,
+        progress: Callable[[PlannerStats], None] | None = None,
+        progress_interval: float = 0.1,
+    ) -> PlanResult:
+        """Plan from ``start`` to ``goal`` (both (N, 4)) within the budgets.
+
+        Args:
+            start: (N, 4) start configuration.
+            goal: (N, 4) goal configuration.
+            time_limit: wall-time budget, s (None: no limit).
+            max_iterations: iteration budget (None: no limit). At least one budget is needed.
+            rng: a ``numpy.random.Generator`` or a seed (same seed, same path, if no time
+                budget cuts the run short).
+            stop: polled every iteration; returning True ends the search (Ctrl-C handling).
+            progress: called with the live statistics about every ``progress_interval`` s.
+
+        Returns:
+            a :class:`PlanResult`; ``path`` is None when none was found, and
+            ``stats.failure`` says why.
+        """
+        s = self._setup(start, goal, time_limit, max_iterations, rng)
+        if s.connection is not None:  # start and goal joined directly
+            return self._finish(s, self._connection_path(s))
+        if s.stats.stop_reason:
+            return self._finish(s, None)
+        last_progress = s.t0
+        while True:
+            reason = self._run_batch(s, time_limit, max_iterations, stop)
+            if s.connection is not None:
+                s.stats.stop_reason = "solved"
+                return self._finish(s, self._connection_path(s))
+            if reason:
+                s.stats.stop_reason = reason
+                return self._finish(s, None)
+            if progress is not None:
+                now = time.perf_counter()
+                if now - last_progress >= progress_interval:
+                    last_progress = now
+                    self._update_stats(s)
+                    progress(s.stats)
+
+    # ------------------------------------------------------------------ set-up and budgets
+
+    def _setup(self, start, goal, time_limit, max_iterations, rng) -> _Search:
+        p = self.params
+        if time_limit is None and max_iterations is None:
+            raise ValueError(
+                "give time_limit and/or max_iterations: an unbounded search never ends"
+            )
+        if time_limit is not None and not time_limit > 0:
+            raise ValueError(f"time_limit must be > 0 s, got {time_limit}")
+        if max_iterations is not None and max_iterations < 0:
+            raise ValueError(f"max_iterations must be >= 0, got {max_iterations}")
+        start = self.space.check_shape(start, "start").copy()
+        goal = self.space.check_shape(goal, "goal").copy()
+        if start.ndim != 2 or goal.ndim != 2:
+            raise ValueError("start and goal must be single configurations (N, 4)")
+        start[:, 3] = wrap_angle(start[:, 3])
+        goal[:, 3] = wrap_angle(goal[:, 3])
+        if not isinstance(rng, np.random.Generator):
+            rng = np.random.default_rng(rng)
+        t0 = time.perf_counter()
+        self.checker.n_evaluations = 0
+        stats = PlannerStats(planner=self.name)
+        ev = self.checker.evaluate(np.stack([start, goal]))
+        n_trees = 2 if p.bidirectional else 1
+        trees = [
+            _Tree(
+                self.space.n_robots, p.initial_capacity, self.space.yaw_weight, p.init_temperature
+            )
+            for _ in range(n_trees)
+        ]
+        s = _Search(
+            trees=trees,
+            rng=rng,
+            stats=stats,
+            t0=t0,
+            goal=goal,
+            goal_cost=float(ev.cost[1]),
+            goal_lam=float(ev.lambda2[1]),
+            mean_endpoint_cost=float(0.5 * (ev.cost[0] + ev.cost[1])),
+        )
+        for key, i in (("start", 0), ("goal", 1)):
+            if not ev.valid[i]:
+                why = self.checker.explain([start, goal][i]) or "invalid"
+                stats.stop_reason = f"invalid_{key}"
+                stats.failure = f"the {key} configuration is invalid: {why}"
+                return s
+        trees[0].add(start, float(ev.cost[0]), float(ev.lambda2[0]), -1, s.new_gid())
+        if p.bidirectional:
+            trees[1].add(goal, s.goal_cost, s.goal_lam, -1, s.new_gid())
+        self._on_root_added(s)
+        # A direct connection start -> goal first (trivial problems end here).
+        self._try_connect(s, 0, 0)
+        if s.connection is not None:
+            stats.stop_reason = "solved"
+        return s
+
+    def _on_root_added(self, s: _Search) -> None:
+        """Hook for subclasses (AT-RRT builds its graph)."""
+
+    def _budget_exhausted(self, s: _Search, time_limit, max_iterations, stop) -> str:
+        if max_iterations is not None and s.stats.iterations >= max_iterations:
+            return "iteration_limit"
+        if time_limit is not None and time.perf_counter() - s.t0 >= time_limit:
+            return "time_limit"
+        if stop is not None and stop():
+            return "stopped"
+        return ""
+
+    # ------------------------------------------------------------------ one iteration
+
+    def _expansion_control(self, s: _Search) -> bool:
+        """Whether minimal expansion control applies now (AT-RRT drops it after a solution)."""
+        return True
+
+    def _stop_on_connection(self) -> bool:
+        return True
+
+    def _run_batch(self, s: _Search, time_limit, max_iterations, stop) -> str:
+        """Prepare and run up to ``batch_size`` iterations.
+
+        Returns a stop reason when a budget ran out (else ""); returns early after a
+        connection when :meth:`_stop_on_connection`.
+        """
+        p = self.params
+        st = s.stats
+        k = p.batch_size
+        if max_iterations is not None:
+            k = min(k, max_iterations - st.iterations)
+        if k <= 0:
+            return "iteration_limit"
+        n_trees = len(s.trees)
+        tree_of = (st.iterations + np.arange(k)) % n_trees
+
+        # 1. Samples (goal bias: the goal, or the root of the other tree).
+        q_rand = self._sample_batch(s.rng, k)
+        biased = s.rng.random(k) < p.goal_bias
+        for i in np.flatnonzero(biased):
+            q_rand[i] = s.goal if not p.bidirectional else s.trees[1 - tree_of[i]].q[0]
+
+        # 2. Nearest nodes, per tree, against the trees as they are now.
+        near = np.empty(k, dtype=np.int64)
+        near_d2 = np.empty(k)
+        n_at = np.empty(k, dtype=np.int64)
+        for ti in range(n_trees):
+            sel = np.flatnonzero(tree_of == ti)
+            if sel.size:
+                near[sel], near_d2[sel] = s.trees[ti].nearest_many(q_rand[sel])
+                n_at[sel] = s.trees[ti].n
+        q_near = np.stack([s.trees[tree_of[i]].q[near[i]] for i in range(k)])
+
+        # 3. Steps of at most delta, and 4a. the validity of their ends in one call.
+        q_new, reached = self.space.steer_many(q_near, q_rand, p.delta)
+        end_valid = self.checker.evaluate(q_new).valid
+
+        for i in range(k):
+            reason = self._budget_exhausted(s, time_limit, max_iterations, stop)
+            if reason:
+                return reason
+            ti = int(tree_of[i])
+            tree = s.trees[ti]
+            if tree.n > n_at[i]:  # an earlier iteration grew this tree: is a new node nearer?
+                d2 = tree.sq_distances_many(q_rand[i : i + 1], lo=int(n_at[i]))[:, 0]
+                j = int(np.argmin(d2))
+                if d2[j] < near_d2[i]:
+                    near[i] = n_at[i] + j
+                    q_new_i, reached_i = self.space.steer(tree.q[near[i]], q_rand[i], p.delta)
+                    q_new[i], reached[i] = q_new_i, reached_i
+                    end_valid[i] = self.checker.is_valid(q_new_i)
+            self._iterate(s, ti, int(near[i]), q_new[i], bool(reached[i]), bool(end_valid[i]))
+            if s.connection is not None and self._stop_on_connection():
+                return ""
+        return ""
+
+    def _sample_batch(self, rng: np.random.Generator, k: int) -> np.ndarray:
+        batch = getattr(self.sampler, "sample_batch", None)
+        if batch is not None:
+            return np.array(batch(rng, k), dtype=float)
+        return np.stack([self.sampler.sample(rng) for _ in range(k)])
+
+    def _iterate(
+        self, s: _Search, ti: int, near: int, q_new: np.ndarray, reached: bool, end_valid: bool
+    ) -> int | None:
+        """Phases 4-8 of one iteration on tree ``ti``; returns the new node or None."""
+        p = self.params
+        st = s.stats
+        st.iterations += 1
+        tree = s.trees[ti]
+        q_near = tree.q[near]
+        if reached and np.array_equal(q_new, q_near):  # the sample is the node itself
+            st.null_steps += 1
+            return None
+
+        # 4. Validity of the local path (its end was checked in the batch; the rest in one call).
+        if not end_valid:
+            st.rejected_invalid += 1
+            return None
+        check = self.checker.check_motion(q_near, q_new)
+        if not check.valid:
+            st.rejected_invalid += 1
+            return None
+
+        # 5. Minimal expansion control (refinement = q_rand reached within delta).
+        if reached and self._expansion_control(s) and tree.n_refine > p.rho * tree.n:
+            st.rejected_expansion += 1
+            return None
+
+        # 6. Transition test.
+        c_near, c_new = float(tree.cost[near]), check.end_cost
+        verdict = self._transition(s, tree, c_near, c_new, q_near, q_new)
+        if verdict == "threshold":
+            st.rejected_cost_threshold += 1
+            return None
+        if verdict == "reject":
+            st.rejected_transition += 1
+            return None
+
+        # 7. Add the node.
+        new = tree.add(q_new, c_new, float(check.lambda2[-1]), near, s.new_gid())
+        if reached:
+            tree.n_refine += 1
+        st.accepted += 1
+        self._on_node_added(s, ti, new, near, check)
+
+        # 8. Connect to the goal / the other tree.
+        if s.connection is None:
+            self._try_connect(s, ti, new)
+        return new
+
+    def _on_node_added(self, s: _Search, ti: int, new: int, parent: int, check: MotionCheck):
+        """Hook for subclasses (AT-RRT adds graph edges and cycles)."""
+
+    # ------------------------------------------------------------------ transition test
+
+    def _transition(self, s, tree: _Tree, c_i: float, c_j: float, q_i, q_j) -> str:
+        """``"accept"``, ``"reject"`` or ``"threshold"``, updating the tree's temperature."""
+        p = self.params
+        if c_j > p.cost_threshold:
+            return "threshold"
+        if c_j <= c_i:
+            return "accept"
+        dc = c_j - c_i
+        if p.transition == "enhanced":
+            # Devaurs 2013: deterministic acceptance, self-tuning temperature.
+            if math.exp(-dc / tree.temperature) > 0.5:
+                cost_range = max(1.0, max(tree.c_max, c_j) - min(tree.c_min, c_j))
+                tree.temperature /= 2.0 ** (dc / (p.range_fraction * cost_range))
+                return "accept"
+            tree.temperature *= 2.0**p.temperature_exponent
+            return "reject"
+        # Jaillet 2010: Metropolis-like acceptance on the cost slope.
+        d_ij = float(self.space.distance(q_i, q_j))
+        k = max(s.mean_endpoint_cost, 1e-12)
+        prob = math.exp(-dc / (max(d_ij, 1e-12) * k * tree.temperature))
+        if s.rng.random() < prob:
+            tree.temperature /= 2.0
+            tree.n_fail = 0
+            return "accept"
+        tree.n_fail += 1
+        if tree.n_fail >= p.n_fail_max:
+            tree.temperature *= 2.0
+            tree.n_fail = 0
+        return "reject"
+
+    # ------------------------------------------------------------------ connection
+
+    def _try_connect(self, s: _Search, ti: int, node: int) -> bool:
+        """Try to join node ``node`` of tree ``ti`` to the goal (mono) or the other tree (bi).
+
+        The local path must be valid and its cost monotone between its ends (non-increasing
+        from the costlier end to the cheaper one, within ``connect_tolerance``). Direction:
+        the goal tree grows *from* the goal, so "downhill" for it points away from the goal;
+        requiring the profile to be non-increasing in the path direction would favour the
+        start tree. A profile monotone between its ends is a pure downhill extension for
+        whichever tree holds the costlier end, which its own transition test always accepts,
+        and it never crosses a cost barrier higher than both ends.
+        """
+        p = self.params
+        if p.bidirectional and p.connect == "greedy":
+            return self._connect_greedy(s, ti, node)
+        tree = s.trees[ti]
+        q = tree.q[node]
+        c_q = float(tree.cost[node])
+        if p.bidirectional:
+            other = s.trees[1 - ti]
+            j = other.nearest(q)
+            target, c_t = other.q[j], float(other.cost[j])
+        else:
+            j, target, c_t = -1, s.goal, s.goal_cost
+        if float(self.space.max_motion(q, target)) > p.connect_factor * p.delta:
+            return False
+        s.stats.connect_attempts += 1
+        check = self.checker.check_motion(q, target)
+        if not check.valid:
+            s.stats.connect_rejected_invalid += 1
+            return False
+        profile = np.concatenate([[c_q], check.costs[:-1], [c_t]])
+        diffs = np.diff(profile)
+        tol = p.connect_tolerance
+        if not (np.all(diffs <= tol) or np.all(diffs >= -tol)):
+            s.stats.connect_rejected_cost += 1
+            return False
+        if not p.bidirectional:
+            j = tree.add(s.goal, s.goal_cost, s.goal_lam, node, s.new_gid())
+            self._on_goal_added(s, node, j, check)
+            s.connection = (ti, j, ti, j, check)
+        else:
+            s.connection = (ti, node, 1 - ti, j, check)
+        self._on_connected(s)
+        return True
+
+    def _connect_greedy(self, s: _Search, ti: int, node: int) -> bool:
+        """Grow the other tree from its nearest node toward ``node`` of tree ``ti``."""
+        p = self.params
+        st = s.stats
+        target = s.trees[ti].q[node]
+        tj = 1 - ti
+        other = s.trees[tj]
+        j = other.nearest(target)
+        st.connect_attempts += 1
+        for _ in range(p.max_connect_steps):
+            q_from = other.q[j]
+            q_step, reached = self.space.steer(q_from, target, p.delta)
+            check = self.checker.check_motion(q_from, q_step)
+            if not check.valid:
+                st.connect_rejected_invalid += 1
+                return False
+            c_from, c_step = float(other.cost[j]), check.end_cost
+            if self._transition(s, other, c_from, c_step, q_from, q_step) != "accept":
+                st.connect_rejected_cost += 1
+                return False
+            parent = j
+            j = other.add(q_step, c_step, float(check.lambda2[-1]), parent, s.new_gid())
+            st.connect_nodes += 1
+            self._on_node_added(s, tj, j, parent, check)
+            if reached:
+                s.connection = (ti, node, tj, j, None)
+                self._on_connected(s)
+                return True
+        return False
+
+    def _on_goal_added(self, s: _Search, parent: int, goal_node: int, check: MotionCheck):
+        """Hook: mono-directional goal node added as a tree node (AT-RRT adds the edge)."""
+
+    def _on_connected(self, s: _Search) -> None:
+        """Hook: the first connection was made."""
+        if s.stats.time_to_first_solution is None:
+            s.stats.time_to_first_solution = time.perf_counter() - s.t0
+            s.stats.iterations_to_first_solution = s.stats.iterations
+
+    # ------------------------------------------------------------------ results
+
+    def _connection_path(self, s: _Search) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ta, na, tb, nb, _ = s.connection
+        if ta == tb:  # mono: the goal is a node of the single tree
+            idx = s.trees[0].branch(na)[::-1]
+            t0 = s.trees[0]
+            return _dedupe(t0.q[idx], t0.cost[idx], t0.lam[idx])
+        # bi: start tree branch (root -> node), then the goal tree branch (node -> root).
+        if ta == 1:
+            na, nb = nb, na
+        a_idx = s.trees[0].branch(na)[::-1]
+        b_idx = s.trees[1].branch(nb)
+        ta_, tb_ = s.trees[0], s.trees[1]
+        q = np.concatenate([ta_.q[a_idx], tb_.q[b_idx]])
+        c = np.concatenate([ta_.cost[a_idx], tb_.cost[b_idx]])
+        lam = np.concatenate([ta_.lam[a_idx], tb_.lam[b_idx]])
+        return _dedupe(q, c, lam)
+
+    def _update_stats(self, s: _Search) -> None:
+        st = s.stats
+        st.nodes_per_tree = [t.n for t in s.trees]
+        st.nodes = sum(st.nodes_per_tree)
+        st.temperatures = [t.temperature for t in s.trees]
+        st.elapsed = time.perf_counter() - s.t0
+        st.model_evaluations = self.checker.n_evaluations
+
+    def _finish(self, s: _Search, found) -> PlanResult:
+        self._update_stats(s)
+        st = s.stats
+        if found is None:
+            st.solved = False
+            if st.failure is None:
+                st.failure = self._failure_text(s)
+            return PlanResult(None, None, None, st)
+        st.solved = True
+        st.failure = None
+        q, c, lam = found
+        return PlanResult(q, c, lam, st)
+
+    def _failure_text(self, s: _Search) -> str:
+        st = s.stats
+        what = {
+            "time_limit": f"time limit reached after {st.elapsed:.3g} s",
+            "iteration_limit": f"iteration limit of {st.iterations} reached",
+            "node_limit": f"node limit reached ({st.nodes} nodes)",
+            "stopped": f"stopped by request after {st.elapsed:.3g} s",
+        }.get(st.stop_reason, st.stop_reason)
+        return (
+            f"no path: {what}; {st.iterations} iterations, trees of {st.nodes_per_tree} nodes, "
+            f"{st.accepted} accepted, rejected: {st.rejected_invalid} invalid, "
+            f"{st.rejected_expansion} expansion control, {st.rejected_transition} transition, "
+            f"{st.rejected_cost_threshold} cost threshold; {st.connect_attempts} connection "
+            f"attempts ({st.connect_rejected_invalid} invalid, {st.connect_rejected_cost} "
+            f"not monotone in cost)"
+        )
+
+
+def _dedupe(q: np.ndarray, c: np.ndarray, lam: np.ndarray):
+    """Drop waypoints identical to their predecessor (a step that reached the other root)."""
+    keep = np.ones(len(q), dtype=bool)
+    keep[1:] = np.any(q[1:] != q[:-1], axis=(1, 2))
+    return q[keep].copy(), c[keep].copy(), lam[keep].copy()

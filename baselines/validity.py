@@ -1,0 +1,190 @@
+"""Validity of fleet configurations and of local paths, with the GCM cost computed alongside.
+
+A configuration is valid when every robot is inside the bounds and ``lambda2 >= lambda2_min``
+(gcm-model.md section 3). A local path (the straight motion of :meth:`FleetSpace.interpolate`)
+is valid when every configuration on it, taken at a resolution of at most ``resolution`` metres
+of motion of any robot, is valid. All the configurations of one local path are evaluated in a
+single batched call of the model, and their costs are returned so that the planner never
+evaluates the same configuration twice.
+
+The checker wraps anything with the ``GCMModel.evaluate`` interface (``evaluate(q (..., N, 4))``
+returning an object with ``lambda2``, ``cost`` and ``valid`` arrays), so the planner sees
+``is_valid`` / ``check_motion`` only, never geometry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from baselines.space import FleetSpace
+
+
+@dataclass(frozen=True)
+class StateEval:
+    """Model values of a batch of configurations ``(...)``."""
+
+    valid: np.ndarray  # bool (...)
+    cost: np.ndarray  # (...), c(lambda2)
+    lambda2: np.ndarray  # (...)
+
+
+@dataclass(frozen=True)
+class MotionCheck:
+    """The result of checking one local path from ``a`` to ``b``.
+
+    Attributes:
+        valid: True when every checked configuration is valid.
+        configs: (K, N, 4) the configurations checked, at ``t = 1/K, ..., 1`` (``a`` itself is
+            not re-checked; it is a tree node, valid already) or from ``t = 0`` when asked.
+        costs: (K,) their costs ``c``.
+        lambda2: (K,) their ``lambda2``.
+        first_invalid: index into ``configs`` of the first invalid one, or -1.
+    """
+
+    valid: bool
+    configs: np.ndarray
+    costs: np.ndarray
+    lambda2: np.ndarray
+    first_invalid: int
+
+    @property
+    def end_cost(self) -> float:
+        """Cost of the last configuration (``b``)."""
+        return float(self.costs[-1])
+
+
+class ValidityChecker:
+    """Configuration and local-path validity for a GCM model.
+
+    Args:
+        model: a ``gcm_env.connectivity.GCMModel`` (or anything with its ``evaluate``).
+        space: the fleet space; its bounds are enforced in addition to the model's own.
+        resolution: largest motion of any robot between two checked configurations, m
+            (default 0.05, gcm-model.md section 3).
+
+    Attributes:
+        n_evaluations: configurations evaluated so far (for statistics).
+    """
+
+    def __init__(self, model, space: FleetSpace, resolution: float = 0.05) -> None:
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise ValueError(f"resolution must be finite and > 0 m, got {resolution}")
+        self.model = model
+        self.space = space
+        self.resolution = float(resolution)
+        self.n_evaluations = 0
+        mb = getattr(model, "bounds", None)
+        # The model enforces its own bounds; only re-check when the space's differ.
+        self._check_bounds = not (
+            mb is not None and np.array_equal(mb.lo, space.lo) and np.array_equal(mb.hi, space.hi)
+        )
+
+    @property
+    def lambda2_min(self) -> float:
+        """The model's validity threshold on ``lambda2``."""
+        return float(self.model.params.lambda2_min)
+
+    def evaluate(self, q: np.ndarray) -> StateEval:
+        """Validity, cost and ``lambda2`` of configurations ``(..., N, 4)``."""
+        q = np.asarray(q, dtype=float)
+        ev = self.model.evaluate(q)
+        self.n_evaluations += math.prod(q.shape[:-2])
+        valid = np.asarray(ev.valid, dtype=bool)
+        if self._check_bounds:
+            valid = valid & self.space.contains(q)
+        return StateEval(valid=valid, cost=np.asarray(ev.cost), lambda2=np.asarray(ev.lambda2))
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        """Whether one configuration (N, 4) is valid."""
+        return bool(self.evaluate(np.asarray(q, dtype=float)[None]).valid[0])
+
+    def is_valid_batch(self, q: np.ndarray) -> np.ndarray:
+        """Validity of a batch ``(..., N, 4)``: bool ``(...)``."""
+        return self.evaluate(q).valid
+
+    def explain(self, q: np.ndarray) -> str | None:
+        """Why one configuration is invalid (robot, obstacle or pair), or None if valid."""
+        q = np.asarray(q, dtype=float)
+        outside = ~np.all((q[:, :3] >= self.space.lo) & (q[:, :3] <= self.space.hi), axis=1)
+        if np.any(outside):
+            i = int(np.flatnonzero(outside)[0])
+            return f"robot {i} at {q[i, :3].tolist()} is outside the bounds"
+        explain = getattr(self.model, "explain_invalid", None)
+        if explain is not None:
+            return explain(q)
+        return None if self.is_valid(q) else "lambda2 below lambda2_min"
+
+    def motion_configs(
+        self, a: np.ndarray, b: np.ndarray, *, include_start: bool = False
+    ) -> np.ndarray:
+        """The configurations checked on the local path ``a -> b``: (K or K + 1, N, 4)."""
+        n = self.space.n_segments(a, b, self.resolution)
+        t = np.arange(0 if include_start else 1, n + 1) / n
+        return self.space.interpolate(a, b, t)
+
+    def check_motion(
+        self, a: np.ndarray, b: np.ndarray, *, include_start: bool = False
+    ) -> MotionCheck:
+        """Check the local path from ``a`` to ``b`` (both (N, 4)) in one batched model call.
+
+        Args:
+            a: (N, 4) start (assumed valid unless ``include_start``).
+            b: (N, 4) end.
+            include_start: also evaluate ``a`` (``t = 0``).
+
+        Returns:
+            a :class:`MotionCheck` with the costs of every checked configuration.
+        """
+        configs = self.motion_configs(a, b, include_start=include_start)
+        ev = self.evaluate(configs)
+        bad = np.flatnonzero(~ev.valid)
+        return MotionCheck(
+            valid=bad.size == 0,
+            configs=configs,
+            costs=ev.cost,
+            lambda2=ev.lambda2,
+            first_invalid=int(bad[0]) if bad.size else -1,
+        )
+
+    def check_motions(self, a: np.ndarray, bs: np.ndarray) -> list[MotionCheck]:
+        """Check several local paths ``a -> bs[j]`` (bs: (J, N, 4)) in one batched model call."""
+        parts = [self.motion_configs(a, b) for b in bs]
+        if not parts:
+            return []
+        ev = self.evaluate(np.concatenate(parts, axis=0))
+        out = []
+        k = 0
+        for c in parts:
+            sl = slice(k, k + len(c))
+            k += len(c)
+            bad = np.flatnonzero(~ev.valid[sl])
+            out.append(
+                MotionCheck(
+                    valid=bad.size == 0,
+                    configs=c,
+                    costs=ev.cost[sl],
+                    lambda2=ev.lambda2[sl],
+                    first_invalid=int(bad[0]) if bad.size else -1,
+                )
+            )
+        return out
+
+    def check_path(self, path: np.ndarray) -> tuple[bool, int]:
+        """Check every waypoint and local path of ``path`` (M, N, 4) in one batched call.
+
+        Returns:
+            ``(valid, segment)``: ``segment`` is the index ``k`` of the first invalid local
+            path ``path[k] -> path[k+1]`` (``-1`` when all valid; ``0`` also covers an invalid
+            first waypoint).
+        """
+        path = self.space.check_shape(path, "path")
+        parts = [path[:1]] + [
+            self.motion_configs(path[k], path[k + 1]) for k in range(len(path) - 1)
+        ]
+        seg = np.concatenate([[0]] + [np.full(len(p), k) for k, p in enumerate(parts[1:])])
+        ev = self.evaluate(np.concatenate(parts, axis=0))
+        bad = np.flatnonzero(~ev.valid)
+        return (True, -1) if bad.size == 0 else (False, int(seg[bad[0]]))
