@@ -217,3 +217,41 @@ def test_protocol_only_model_is_smoothed():
     res = NEBSmoother(model).smooth(path, 5, np.random.default_rng(0))
     assert res.moves_refused_local_cost > 0
     assert res.cost_history[-1] <= res.cost_history[0]
+
+
+class SlabModel:
+    """Invalid only in a thin slab 0.51 < x < 0.53 that a 0.05 m check from x = 0 steps over."""
+
+    def cost(self, q):
+        return np.ones(np.asarray(q).shape[:-2])
+
+    def is_valid(self, q):
+        x = np.asarray(q)[..., 0, 0]
+        return ~((x > 0.51) & (x < 0.53))
+
+
+def test_resampled_pieces_that_fail_the_check_are_kept_whole():
+    path = np.zeros((2, 2, 4))
+    path[1, :, 0] = 1.0
+    path[:, 1, 1] = 1.0
+    model = SlabModel()
+    assert path_segments_valid(model, path, 0.05).all()
+    assert not path_segments_valid(model, resample_path(path, 0.4), 0.05).all()
+    sm = NEBSmoother(model, NEBParams(resample_step=0.4))
+    np.testing.assert_array_equal(sm.prepare(path), path)
+    res = sm.smooth(path, 2, np.random.default_rng(0))
+    assert path_segments_valid(model, res.path, 0.05).all()
+
+
+def test_a_robot_that_stands_still_is_searched_in_the_horizontal_plane():
+    m = 10
+    path = np.zeros((m, 2, 4))
+    path[:, 0, 0] = np.linspace(1.0, 9.0, m)
+    path[:, 0, 1] = 5.0
+    path[:, 1, :3] = [5.0, 7.0, 5.0]  # robot 1 never moves
+    path[:, :, 2] = 5.0
+    res = NEBSmoother(FakeModel(), NEBParams.paper()).smooth(path, 3, np.random.default_rng(0))
+    assert np.all(np.isfinite(res.path))
+    moved = res.path[1:-1, 1, :3] - path[0, 1, :3]
+    assert np.any(np.abs(moved[:, 1]) > 0)  # pulled toward y = 5
+    np.testing.assert_allclose(moved[:, 2], 0.0, atol=1e-12)  # horizontal plane only
