@@ -164,22 +164,6 @@ class _StopFlag:
 # ----------------------------------------------------------------------------- helpers
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, np.ndarray):
-        return _json_safe(x.tolist())
-    if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    return x
-
-
 def sample_trajectory(traj, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Samples every ``dt`` s merged with the waypoint times: ``(times (M,), q (M, N, 4))``.
 
@@ -345,7 +329,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             "neb_iters": args.neb_iters,
         },
     }
-    atomic_write_text(out, json.dumps(_json_safe(doc), allow_nan=False))
+    atomic_write_text(out, json.dumps(core_cli.json_safe(doc), allow_nan=False))
     print(
         f"wrote {out}: {len(raw)} raw waypoints in {t_plan:.2f} s "
         f"({stats.iterations} iterations, {stats.nodes} nodes), average cost "

@@ -50,6 +50,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.common import write_json  # noqa: E402 - after the path set-up above
+from benchmarks.machine import machine  # noqa: E402
+
 ENV_ID = "gcm_env/Academic-v0"
 
 
@@ -208,14 +211,6 @@ def _try(fn: Callable[[], Result], name: str) -> Result:
 
 def machine_info() -> dict[str, object]:
     """Platform, CPU model, core count, load average and package versions."""
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     versions = {}
     for mod in ("numpy", "gymnasium", "pettingzoo", "pymunk", "mpe2", "vmas", "torch"):
         try:
@@ -223,14 +218,10 @@ def machine_info() -> dict[str, object]:
             versions[mod] = str(getattr(m, "__version__", getattr(m, "version", "?")))
         except ImportError:
             versions[mod] = "missing"
-    return {
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "cpu": cpu,
-        "nproc": os.cpu_count(),
-        "loadavg": [round(x, 2) for x in os.getloadavg()],
-        "versions": versions,
-    }
+    info: dict[str, object] = machine(platform.processor() or "")
+    info["loadavg"] = [round(x, 2) for x in os.getloadavg()]
+    info["versions"] = versions
+    return info
 
 
 def _ratio(a: Result, b: Result) -> float:
@@ -323,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         info["sampler"] = smp
         payload = {"machine": info, "results": [asdict(r) for r in best.values()],
                    "ratios": ratios}  # fmt: skip
-        args.json.write_text(json.dumps(payload, indent=2))
+        write_json(args.json, payload, indent=2)
     return 0
 
 

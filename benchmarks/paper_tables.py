@@ -24,10 +24,7 @@ every per-seed figure.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -36,6 +33,8 @@ import numpy as np
 
 from baselines.neb import NEBParams, NEBSmoother
 from baselines.pipeline import Problem, build_problem, plan_once
+from benchmarks.common import command_line, fmt, mean, median, write_json
+from benchmarks.machine import machine
 
 PAPER_TABLE_II = {
     "raw": (11.5, 93.0),
@@ -44,39 +43,6 @@ PAPER_TABLE_II = {
     "atrrt": (7.58379, 50956.9),
 }
 PAPER_TABLE_III = {"gcm": (93.0, 0.11), "standard": (2560.0, 0.004)}
-
-
-def machine() -> dict:
-    """Platform, CPU model, core count and load average of this machine."""
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "cpu": cpu,
-        "nproc": os.cpu_count(),
-        "loadavg": list(os.getloadavg()),
-    }
-
-
-def _mean(xs):
-    xs = [x for x in xs if x is not None]
-    return statistics.fmean(xs) if xs else None
-
-
-def _median(xs):
-    xs = [x for x in xs if x is not None]
-    return statistics.median(xs) if xs else None
-
-
-def _fmt(x, nd=2):
-    return "-" if x is None else f"{x:.{nd}f}"
 
 
 def smooth_runs(problem: Problem, path: np.ndarray, seed: int, params: NEBParams) -> dict:
@@ -106,20 +72,26 @@ def smooth_runs(problem: Problem, path: np.ndarray, seed: int, params: NEBParams
     return out
 
 
+def _plan(problem: Problem, seed: int, **kwargs) -> tuple[np.ndarray | None, object, dict]:
+    """``plan_once`` timed: the path, the stats and a record (solved, time s, acceptance, nodes)."""
+    t0 = time.perf_counter()
+    path, st = plan_once(problem, seed, **kwargs)
+    record = {
+        "solved": path is not None,
+        "time": time.perf_counter() - t0,
+        "acceptance": st.acceptance_rate,
+        "nodes": st.nodes,
+    }
+    return path, st, record
+
+
 def table_ii_iii(args, seeds: list[int]) -> dict:
     problem = build_problem("academic")
     rows = []
     for seed in seeds:
         row: dict = {"seed": seed}
-        t0 = time.perf_counter()
-        path, st = plan_once(problem, seed, time_limit=args.time_limit)
-        row["raw"] = {
-            "solved": path is not None,
-            "time": time.perf_counter() - t0,
-            "acceptance": st.acceptance_rate,
-            "nodes": st.nodes,
-            "iterations": st.iterations,
-        }
+        path, st, row["raw"] = _plan(problem, seed, time_limit=args.time_limit)
+        row["raw"]["iterations"] = st.iterations
         if path is not None:
             row["raw"]["cost"] = problem.objective.path_cost(path).mean
             row["raw"]["length"] = problem.space.path_length(path)
@@ -138,17 +110,10 @@ def table_ii_iii(args, seeds: list[int]) -> dict:
                 "length": problem.space.path_length(apath) if apath is not None else None,
             }
         if args.standard_budget > 0:
-            t0 = time.perf_counter()
-            spath, sst = plan_once(
+            _, sst, row["standard"] = _plan(
                 problem, seed, sampler="standard", time_limit=args.standard_budget
             )
-            row["standard"] = {
-                "solved": spath is not None,
-                "time": time.perf_counter() - t0,
-                "acceptance": sst.acceptance_rate,
-                "nodes": sst.nodes,
-                "iterations": sst.iterations,
-            }
+            row["standard"]["iterations"] = sst.iterations
         rows.append(row)
         _progress(row)
     return {"rows": rows}
@@ -159,14 +124,7 @@ def forest(args, seeds: list[int]) -> dict:
     rows = []
     for seed in seeds:
         row: dict = {"seed": seed}
-        t0 = time.perf_counter()
-        path, st = plan_once(problem, seed, time_limit=args.forest_time_limit)
-        row["raw"] = {
-            "solved": path is not None,
-            "time": time.perf_counter() - t0,
-            "acceptance": st.acceptance_rate,
-            "nodes": st.nodes,
-        }
+        path, _, row["raw"] = _plan(problem, seed, time_limit=args.forest_time_limit)
         if path is not None:
             row["raw"]["cost"] = problem.objective.path_cost(path).mean
             row["neb"] = smooth_runs(problem, path, seed, NEBParams())
@@ -207,21 +165,21 @@ def summarise(academic: dict, forest_res: dict | None, args) -> tuple[str, dict]
     raw_len = [r["raw"]["length"] for r in solved]
 
     def add(name, key, costs, times, paper_key, lengths=None):
-        c, t = _mean(costs), _mean(times)
-        ratio = _mean([a / b for a, b in zip(costs, raw_c, strict=True)]) if costs else None
-        lrat = _mean([a / b for a, b in zip(lengths, raw_len, strict=True)]) if lengths else None
+        c, t = mean(costs), mean(times)
+        ratio = mean([a / b for a, b in zip(costs, raw_c, strict=True)]) if costs else None
+        lrat = mean([a / b for a, b in zip(lengths, raw_len, strict=True)]) if lengths else None
         pc, pt = PAPER_TABLE_II[paper_key]
         prat = pc / PAPER_TABLE_II["raw"][0]
         lines.append(
-            f"| {name} | {_fmt(c)} | {_fmt(ratio)} | {_fmt(lrat)} | {_fmt(t)} | "
-            f"{_fmt(_median(times))} | {pc} | {prat:.2f} | {pt} |"
+            f"| {name} | {fmt(c)} | {fmt(ratio)} | {fmt(lrat)} | {fmt(t)} | "
+            f"{fmt(median(times))} | {pc} | {prat:.2f} | {pt} |"
         )
         summ["academic"][key] = {
             "cost": c,
             "ratio_to_raw": ratio,
             "length_ratio": lrat,
             "time_mean": t,
-            "time_median": _median(times),
+            "time_median": median(times),
         }
 
     add("raw T-RRT", "raw", raw_c, [r["raw"]["time"] for r in solved], "raw", raw_len)
@@ -265,20 +223,20 @@ def summarise(academic: dict, forest_res: dict | None, args) -> tuple[str, dict]
         if not rs:
             continue
         ok = [x for x in rs if x["solved"]]
-        acc = _mean([x["acceptance"] for x in rs])
+        acc = mean([x["acceptance"] for x in rs])
         pt, pa = PAPER_TABLE_III["gcm" if key == "raw" else "standard"]
         lines.append(
             f"| {label} ({budget:g} s budget) | {len(ok)}/{len(rs)} | "
-            f"{_fmt(_mean([x['time'] for x in ok]))} | "
-            f"{_fmt(_median([x['time'] for x in ok]))} | "
-            f"{_fmt(100 * acc if acc is not None else None)} % | {pt} | {100 * pa:.1f} % |"
+            f"{fmt(mean([x['time'] for x in ok]))} | "
+            f"{fmt(median([x['time'] for x in ok]))} | "
+            f"{fmt(100 * acc if acc is not None else None)} % | {pt} | {100 * pa:.1f} % |"
         )
         summ["academic"][f"sampler_{label}"] = {
             "success": len(ok),
             "runs": len(rs),
             "acceptance": acc,
-            "time_mean": _mean([x["time"] for x in ok]),
-            "time_median": _median([x["time"] for x in ok]),
+            "time_mean": mean([x["time"] for x in ok]),
+            "time_median": median([x["time"] for x in ok]),
         }
     if forest_res is not None:
         frows = forest_res["rows"]
@@ -298,16 +256,16 @@ def summarise(academic: dict, forest_res: dict | None, args) -> tuple[str, dict]
         ):
             cs = [get(r)["cost"] for r in fs]
             ts = [get(r)["time"] for r in fs]
-            ratio = _mean([a / b for a, b in zip(cs, fraw, strict=True)]) if cs else None
+            ratio = mean([a / b for a, b in zip(cs, fraw, strict=True)]) if cs else None
             lines.append(
-                f"| {label} | {_fmt(_mean(cs))} | {_fmt(ratio)} | {_fmt(_mean(ts))} | "
-                f"{_fmt(_median(ts))} |"
+                f"| {label} | {fmt(mean(cs))} | {fmt(ratio)} | {fmt(mean(ts))} | "
+                f"{fmt(median(ts))} |"
             )
             summ["forest"][key] = {
-                "cost": _mean(cs),
+                "cost": mean(cs),
                 "ratio_to_raw": ratio,
-                "time_mean": _mean(ts),
-                "time_median": _median(ts),
+                "time_mean": mean(ts),
+                "time_median": median(ts),
             }
         summ["forest"]["success"] = f"{len(fs)}/{len(frows)}"
     return "\n".join(lines), summ
@@ -350,9 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     text, summ = summarise(academic, forest_res, args)
     info["loadavg_end"] = list(os.getloadavg())
     info["wall_s"] = time.perf_counter() - t0
-    cmd = "PYTHONPATH=. .venv/bin/python benchmarks/paper_tables.py " + " ".join(
-        sys.argv[1:] if argv is None else argv
-    )
+    cmd = command_line("paper_tables.py", argv)
     print(f"Command: `{cmd}`\n")
     print(
         f"Machine: {info['platform']}, {info['cpu']}, {info['nproc']} cores, load average "
@@ -361,23 +317,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(text)
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.out.with_name(f".{args.out.name}.tmp")
-        tmp.write_text(
-            json.dumps(
-                {
-                    "machine": info,
-                    "args": vars(args) | {"out": str(args.out)},
-                    "command": cmd,
-                    "summary": summ,
-                    "academic": academic,
-                    "forest": forest_res,
-                },
-                indent=1,
-                default=float,
-            )
-        )
-        os.replace(tmp, args.out)
+        doc = {
+            "machine": info,
+            "args": vars(args) | {"out": str(args.out)},
+            "command": cmd,
+            "summary": summ,
+            "academic": academic,
+            "forest": forest_res,
+        }
+        write_json(args.out, doc)
     return 0
 
 

@@ -48,13 +48,15 @@ import argparse
 import json
 import math
 import os
-import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from benchmarks.common import command_line, fmt, mean, median, write_json
+from benchmarks.machine import cpu_model
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -243,20 +245,6 @@ def _score(problem, path) -> dict:
     }
 
 
-def _med(xs):
-    xs = [x for x in xs if x is not None]
-    return statistics.median(xs) if xs else None
-
-
-def _mean(xs):
-    xs = [x for x in xs if x is not None]
-    return statistics.fmean(xs) if xs else None
-
-
-def _f(x, nd=2):
-    return "-" if x is None else f"{x:.{nd}f}"
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="OMPL TRRT against our T-RRT (same cost, validity)")
     ap.add_argument("--scenario", default="academic")
@@ -331,8 +319,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"[seed {seed}] "
             + " ".join(
-                f"{k}: {'ok' if x.get('solved') else 'FAIL'} t={_f(x.get('time'))} "
-                f"c={_f(x.get('cost'))}"
+                f"{k}: {'ok' if x.get('solved') else 'FAIL'} t={fmt(x.get('time'))} "
+                f"c={fmt(x.get('cost'))}"
                 for k, x in row.items()
                 if k != "seed"
             ),
@@ -369,29 +357,19 @@ def main(argv: list[str] | None = None) -> int:
             "solved": len(ok),
             "runs": len(xs),
             "valid": valid,
-            "time_median": _med(times),
-            "time_mean": _mean(times),
-            "cost_mean": _mean(costs),
-            "time_ratio_median": _med(tr),
-            "cost_ratio_mean": _mean(cr),
+            "time_median": median(times),
+            "time_mean": mean(times),
+            "cost_mean": mean(costs),
+            "time_ratio_median": median(tr),
+            "cost_ratio_mean": mean(cr),
         }
         lines.append(
             f"| {labels[m]} | {len(ok)}/{len(xs)} | {valid}/{len(ok)} | "
-            f"{_f(_med(times))} | {_f(_mean(times))} | {_f(_mean(costs))} | "
-            f"{_f(_med(tr))} | {_f(_mean(cr))} |"
+            f"{fmt(median(times))} | {fmt(mean(times))} | {fmt(mean(costs))} | "
+            f"{fmt(median(tr))} | {fmt(mean(cr))} |"
         )
-    cpu = "unknown"
-    try:
-        cpu = next(
-            ln.split(":", 1)[1].strip()
-            for ln in Path("/proc/cpuinfo").read_text().splitlines()
-            if ln.startswith("model name")
-        )
-    except (OSError, StopIteration):
-        pass
-    cmd = "PYTHONPATH=. .venv/bin/python benchmarks/peer_ompl.py " + " ".join(
-        sys.argv[1:] if argv is None else argv
-    )
+    cpu = cpu_model()
+    cmd = command_line("peer_ompl.py", argv)
     print(f"Command: `{cmd}`\n")
     print(
         f"Machine: {cpu}, {os.cpu_count()} cores, load average {load0[0]:.2f} at start, "
@@ -399,22 +377,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("\n".join(lines))
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.out.with_name(f".{args.out.name}.tmp")
-        tmp.write_text(
-            json.dumps(
-                {
-                    "command": cmd,
-                    "summary": summary,
-                    "rows": rows,
-                    "loadavg_start": load0,
-                    "cpu": cpu,
-                },
-                indent=1,
-                default=float,
-            )
-        )
-        os.replace(tmp, args.out)
+        doc = {
+            "command": cmd,
+            "summary": summary,
+            "rows": rows,
+            "loadavg_start": load0,
+            "cpu": cpu,
+        }
+        write_json(args.out, doc)
     return 0
 
 

@@ -116,19 +116,23 @@ def configuration(
     return np.array(getattr(scenario, config)), config
 
 
-def _json_safe(x: Any) -> Any:
+def json_safe(x: Any) -> Any:
+    """``x`` as plain JSON data: arrays as lists, numpy scalars as Python ones, NaN/inf as None.
+
+    Dict keys become strings; anything else is returned as it is.
+    """
     if isinstance(x, np.ndarray):
-        return _json_safe(x.tolist())
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
+        return json_safe(x.tolist())
     if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, (bool, np.bool_)):
         return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
     return x
 
 
@@ -235,7 +239,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     q, label = configuration(scenario, args.positions, args.config)
     report = inspect_report(scenario, q, label)
     if args.json:
-        print(json.dumps(_json_safe(report), allow_nan=False))
+        print(json.dumps(json_safe(report), allow_nan=False))
     else:
         _print_report(report)
     return EXIT_OK

@@ -355,6 +355,20 @@ class Task:
             raise ValueError(f"world gives {s.rays.shape[-1]} rays, task expects {self.n_rays}")
         return s.rays.reshape(-1, n, self.n_rays)
 
+    def _own_inputs(self, s: WorldState) -> tuple:
+        """The kernels' inputs for each robot's own features (goal, position, velocity, rays)."""
+        n = self.n_robots
+        return (
+            s.q.reshape(-1, n, 4),
+            s.velocity.reshape(-1, n, 3),
+            self._goal,
+            self._lo,
+            self._inv_extent,
+            1.0 / self.v_max,
+            self._rays(s),
+            1.0 / self.config.ray_range,
+        )
+
     def observe(self, s: WorldState) -> np.ndarray:
         """Centralised observation (*b, obs_dim), float32, every entry in [-1, 1].
 
@@ -382,14 +396,7 @@ class Task:
         n = self.n_robots
         out = np.empty((math.prod(b), self.obs_dim), dtype=np.float32)
         _central_kernel(
-            s.q.reshape(-1, n, 4),
-            s.velocity.reshape(-1, n, 3),
-            self._goal,
-            self._lo,
-            self._inv_extent,
-            1.0 / self.v_max,
-            self._rays(s),
-            1.0 / self.config.ray_range,
+            *self._own_inputs(s),
             s.offsets.reshape(-1, n, n, 3),
             s.alpha.reshape(-1, n),
             s.lambda2.reshape(-1),
@@ -424,14 +431,7 @@ class Task:
         n = self.n_robots
         out = np.empty((math.prod(b), n, self.agent_obs_dim), dtype=np.float32)
         _own_kernel(
-            s.q.reshape(-1, n, 4),
-            s.velocity.reshape(-1, n, 3),
-            self._goal,
-            self._lo,
-            self._inv_extent,
-            1.0 / self.v_max,
-            self._rays(s),
-            1.0 / self.config.ray_range,
+            *self._own_inputs(s),
             out,
             0,
         )

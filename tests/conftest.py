@@ -1,4 +1,4 @@
-"""Shared fixtures: every shipped scenario, small synthetic obstacle sets."""
+"""Shared fixtures: every shipped scenario, synthetic obstacle sets, a problem with no path."""
 
 from __future__ import annotations
 
@@ -28,3 +28,32 @@ def random_obstacles(rng: np.random.Generator, n: int = 6, span: float = 4.0) ->
         else:
             out.append(Sphere(c, float(rng.uniform(0.1, 0.8))))
     return out
+
+
+def enclosed_goal_dict() -> dict:
+    """A scenario file's fields: start outside, goal inside a closed box; no path exists.
+
+    Start and goal are valid configurations; the six walls seal the goal in.
+    """
+    walls = [
+        ([7.95, 2.5, 1.5], [0.1, 3.2, 1.2]),
+        ([11.05, 2.5, 1.5], [0.1, 3.2, 1.2]),
+        ([9.5, 0.95, 1.5], [3.2, 0.1, 1.2]),
+        ([9.5, 4.05, 1.5], [3.2, 0.1, 1.2]),
+        ([9.5, 2.5, 0.95], [3.2, 3.2, 0.1]),
+        ([9.5, 2.5, 2.05], [3.2, 3.2, 0.1]),
+    ]
+    return {
+        "name": "enclosed",
+        "bounds": {"min": [0, 0, 0], "max": [12, 5, 3]},
+        "obstacles": [{"type": "box", "center": c, "size": s} for c, s in walls],
+        "fleet": {
+            "start": [[1, 1.5, 1.5, 0], [1, 3.5, 1.5, 0], [3, 1.5, 1.5, 0], [3, 3.5, 1.5, 0]],
+            "goal": [
+                [8.5, 1.5, 1.5, 0],
+                [8.5, 3.5, 1.5, 0],
+                [10.5, 1.5, 1.5, 0],
+                [10.5, 3.5, 1.5, 0],
+            ],
+        },
+    }

@@ -19,6 +19,7 @@ from baselines.cli import build_parser, sample_trajectory
 from baselines.trajectory import time_parameterise
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import load_scenario
+from tests.conftest import enclosed_goal_dict
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -52,30 +53,8 @@ def gcm(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
 
 
 def enclosed_yaml(tmp_path: Path) -> Path:
-    walls = [
-        ([7.95, 2.5, 1.5], [0.1, 3.2, 1.2]),
-        ([11.05, 2.5, 1.5], [0.1, 3.2, 1.2]),
-        ([9.5, 0.95, 1.5], [3.2, 0.1, 1.2]),
-        ([9.5, 4.05, 1.5], [3.2, 0.1, 1.2]),
-        ([9.5, 2.5, 0.95], [3.2, 3.2, 0.1]),
-        ([9.5, 2.5, 2.05], [3.2, 3.2, 0.1]),
-    ]
-    d = {
-        "name": "enclosed",
-        "bounds": {"min": [0, 0, 0], "max": [12, 5, 3]},
-        "obstacles": [{"type": "box", "center": c, "size": s} for c, s in walls],
-        "fleet": {
-            "start": [[1, 1.5, 1.5, 0], [1, 3.5, 1.5, 0], [3, 1.5, 1.5, 0], [3, 3.5, 1.5, 0]],
-            "goal": [
-                [8.5, 1.5, 1.5, 0],
-                [8.5, 3.5, 1.5, 0],
-                [10.5, 1.5, 1.5, 0],
-                [10.5, 3.5, 1.5, 0],
-            ],
-        },
-    }
     p = tmp_path / "enclosed.yaml"
-    p.write_text(yaml.safe_dump(d))
+    p.write_text(yaml.safe_dump(enclosed_goal_dict()))
     return p
 
 

@@ -24,6 +24,14 @@ from gcm_env.world import World, WorldState, default_ray_directions
 __all__ = [
     "DYNAMICS",
     "FleetSim",
+    "check_render_mode",
+    "check_start_noise",
+    "first_sim",
+    "fleet_sim_kwargs",
+    "make_renderer",
+    "make_world_task",
+    "pop_start_option",
+    "redraw_sim",
     "resolve_generator",
     "resolve_scenario",
     "resolve_task_config",
@@ -72,6 +80,101 @@ def resolve_generator(generator: str | ScenarioGenerator | None) -> ScenarioGene
     raise ValueError(f"unknown scenario generator {generator!r}; known: 'forest' or a callable")
 
 
+def check_render_mode(render_mode: str | None, render_modes: list[str]) -> None:
+    """Raise ``ValueError`` unless ``render_mode`` is None or one of ``render_modes``."""
+    if render_mode is not None and render_mode not in render_modes:
+        raise ValueError(f"render_mode must be one of {render_modes} or None, got {render_mode!r}")
+
+
+def check_start_noise(start_noise: float) -> float:
+    """``start_noise`` (standard deviation, m and rad) as a float; ``ValueError`` if < 0 or NaN."""
+    if not (np.isfinite(start_noise) and start_noise >= 0):
+        raise ValueError(f"start_noise must be finite and >= 0, got {start_noise!r}")
+    return float(start_noise)
+
+
+def fleet_sim_kwargs(
+    *,
+    dynamics: str,
+    dt: float,
+    v_max: float,
+    yaw_rate_max: float,
+    drive: str,
+    dynamics_kwargs: Mapping[str, Any] | None,
+    task_config: TaskConfig | Mapping[str, Any] | None,
+) -> dict[str, Any]:
+    """The keyword arguments of :class:`FleetSim` from an adapter's arguments (normalised)."""
+    return dict(
+        dynamics=dynamics,
+        dt=float(dt),
+        v_max=float(v_max),
+        yaw_rate_max=float(yaw_rate_max),
+        drive=drive,
+        dynamics_kwargs=dict(dynamics_kwargs or {}),
+        task_config=resolve_task_config(task_config),
+    )
+
+
+def pop_start_option(options: Mapping[str, Any] | None, warn: Callable[[str], Any]) -> Any:
+    """The ``"start"`` reset option (None if absent); ``warn`` is told of any other key."""
+    options = dict(options or {})
+    start = options.pop("start", None)
+    if options:
+        warn(f"ignoring unknown reset options {sorted(options)}; known: ['start']")
+    return start
+
+
+def first_sim(
+    scenario: ScenarioLike,
+    generator: ScenarioGenerator | None,
+    generator_kwargs: Mapping[str, Any],
+    sim_kwargs: Mapping[str, Any],
+) -> FleetSim:
+    """An adapter's first :class:`FleetSim`: on ``scenario``, or on a generator's draw (seed 0).
+
+    The draw only sizes the spaces; each reset draws a new scenario from the env's generator.
+    """
+    if generator is not None:
+        scenario = generator(np.random.default_rng(0), **generator_kwargs)
+    return FleetSim(resolve_scenario(scenario), **sim_kwargs)
+
+
+def redraw_sim(
+    sim: FleetSim,
+    generator: ScenarioGenerator,
+    rng: np.random.Generator,
+    generator_kwargs: Mapping[str, Any],
+    sim_kwargs: Mapping[str, Any],
+) -> FleetSim:
+    """A new :class:`FleetSim` on a scenario drawn from ``generator``, with ``sim``'s robot count.
+
+    Raises:
+        ValueError: the generator made a different number of robots than ``sim`` has.
+    """
+    scenario = generator(rng, **generator_kwargs)
+    if scenario.n_robots != sim.n_robots:
+        raise ValueError(
+            f"the generator made {scenario.n_robots} robots, the env has "
+            f"{sim.n_robots}; pass a fixed robot count in generator_kwargs"
+        )
+    return FleetSim(scenario, **sim_kwargs)
+
+
+def make_renderer(
+    scenario: Scenario, render_size: tuple[int, int], render_mode: str, render_fps: float
+):
+    """A :class:`~gcm_env.render.Renderer` of ``render_size`` (width, height) pixels.
+
+    ``render_fps`` paces the ``"human"`` window; other modes are not paced.
+    """
+    try:
+        from gcm_env.render import Renderer
+    except ImportError as e:  # pragma: no cover - matplotlib is a dependency
+        raise ImportError("rendering needs matplotlib: pip install matplotlib") from e
+    fps = render_fps if render_mode == "human" else 0.0
+    return Renderer(scenario, width=render_size[0], height=render_size[1], fps=fps)
+
+
 def make_dynamics(
     scenario: Scenario,
     dynamics: str,
@@ -97,6 +200,21 @@ def make_dynamics(
             scenario, dt=dt, drive=drive, v_max=v_max, yaw_rate_max=yaw_rate_max, **kw
         )
     raise ValueError(f"unknown dynamics {dynamics!r}; known: {DYNAMICS}")
+
+
+def make_world_task(
+    scenario: Scenario, dynamics: Any, task_config: TaskConfig, v_max: float
+) -> tuple[World, Task]:
+    """The world (with the default range sensor) and the task of ``dynamics`` on ``scenario``."""
+    rays = default_ray_directions()
+    world = World(
+        scenario,
+        dynamics,
+        ray_directions=rays,
+        ray_range=task_config.ray_range,
+        rays_see_bounds=task_config.rays_see_bounds,
+    )
+    return world, Task(scenario, task_config, v_max=v_max, n_rays=len(rays))
 
 
 class FleetSim:
@@ -137,15 +255,7 @@ class FleetSim:
             drive=drive,
             dynamics_kwargs=dynamics_kwargs,
         )
-        rays = default_ray_directions()
-        self.world = World(
-            scenario,
-            self.dynamics,
-            ray_directions=rays,
-            ray_range=self.task_config.ray_range,
-            rays_see_bounds=self.task_config.rays_see_bounds,
-        )
-        self.task = Task(scenario, self.task_config, v_max=v_max, n_rays=len(rays))
+        self.world, self.task = make_world_task(scenario, self.dynamics, self.task_config, v_max)
         self.n_robots = scenario.n_robots
         self.action_dim = int(self.dynamics.action_dim)
         self._action_shape = (self.n_robots, self.action_dim)

@@ -13,9 +13,14 @@ from gcm_env.envs.common import (
     FleetSim,
     ScenarioGenerator,
     ScenarioLike,
+    check_render_mode,
+    check_start_noise,
+    first_sim,
+    fleet_sim_kwargs,
+    make_renderer,
+    pop_start_option,
+    redraw_sim,
     resolve_generator,
-    resolve_scenario,
-    resolve_task_config,
 )
 from gcm_env.task import TaskConfig
 
@@ -151,31 +156,22 @@ class GCMEnv(gym.Env):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 480),
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']} or None, "
-                f"got {render_mode!r}"
-            )
-        if not (np.isfinite(start_noise) and start_noise >= 0):
-            raise ValueError(f"start_noise must be finite and >= 0, got {start_noise!r}")
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        self.start_noise = check_start_noise(start_noise)
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
-        self.start_noise = float(start_noise)
         self._generator = resolve_generator(scenario_generator)
         self._generator_kwargs = dict(generator_kwargs or {})
-        self._sim_kwargs = dict(
+        self._sim_kwargs = fleet_sim_kwargs(
             dynamics=dynamics,
-            dt=float(dt),
-            v_max=float(v_max),
-            yaw_rate_max=float(yaw_rate_max),
+            dt=dt,
+            v_max=v_max,
+            yaw_rate_max=yaw_rate_max,
             drive=drive,
-            dynamics_kwargs=dict(dynamics_kwargs or {}),
-            task_config=resolve_task_config(task_config),
+            dynamics_kwargs=dynamics_kwargs,
+            task_config=task_config,
         )
-        if self._generator is not None:
-            # A first scenario to size the spaces; reset() draws a new one from np_random.
-            scenario = self._generator(np.random.default_rng(0), **self._generator_kwargs)
-        self._sim = FleetSim(resolve_scenario(scenario), **self._sim_kwargs)
+        self._sim = first_sim(scenario, self._generator, self._generator_kwargs, self._sim_kwargs)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
         task = self._sim.task
         n_act = self._sim.n_robots * self._sim.action_dim
@@ -202,20 +198,13 @@ class GCMEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        options = dict(options or {})
-        start = options.pop("start", None)
-        if options:
-            gym.logger.warn(f"ignoring unknown reset options {sorted(options)}; known: ['start']")
+        start = pop_start_option(options, gym.logger.warn)
         if self._generator is not None:
-            scenario = self._generator(self.np_random, **self._generator_kwargs)
-            if scenario.n_robots != self._sim.n_robots:
-                raise ValueError(
-                    f"the generator made {scenario.n_robots} robots, the env has "
-                    f"{self._sim.n_robots}; pass a fixed robot count in generator_kwargs"
-                )
-            self._sim = FleetSim(scenario, **self._sim_kwargs)
+            self._sim = redraw_sim(
+                self._sim, self._generator, self.np_random, self._generator_kwargs, self._sim_kwargs
+            )
             if self._renderer is not None:
-                self._renderer.set_scenario(scenario)
+                self._renderer.set_scenario(self._sim.scenario)
         state = self._sim.reset(self.np_random, start_noise=self.start_noise, start=start)
         self._steps = 0
         if self.render_mode == "human":
@@ -243,13 +232,8 @@ class GCMEnv(gym.Env):
         if state is None:
             raise RuntimeError("call reset() before render()")
         if self._renderer is None:
-            try:
-                from gcm_env.render import Renderer
-            except ImportError as e:  # pragma: no cover - matplotlib is a dependency
-                raise ImportError("rendering needs matplotlib: pip install matplotlib") from e
-            fps = self.metadata["render_fps"] if self.render_mode == "human" else 0.0
-            self._renderer = Renderer(
-                self.scenario, width=self.render_size[0], height=self.render_size[1], fps=fps
+            self._renderer = make_renderer(
+                self.scenario, self.render_size, self.render_mode, self.metadata["render_fps"]
             )
         title = f"{self.scenario.name}  step {self._steps}"
         return self._renderer.render(state.q, state.adjacency, mode=self.render_mode, title=title)

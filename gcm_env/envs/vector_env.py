@@ -13,9 +13,15 @@ from gymnasium.vector.utils import batch_space
 
 from gcm_env.dynamics.base import check_action
 from gcm_env.dynamics.kinematic3d import BatchedKinematic3D
-from gcm_env.envs.common import ScenarioLike, resolve_scenario, resolve_task_config
-from gcm_env.task import Task, TaskConfig, sample_start
-from gcm_env.world import World, default_ray_directions
+from gcm_env.envs.common import (
+    ScenarioLike,
+    check_start_noise,
+    make_renderer,
+    make_world_task,
+    resolve_scenario,
+    resolve_task_config,
+)
+from gcm_env.task import TaskConfig, sample_start
 
 __all__ = ["GCMVectorEnv"]
 
@@ -95,12 +101,10 @@ class GCMVectorEnv(VectorEnv):
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         if max_episode_steps is not None and int(max_episode_steps) < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
-        if not (np.isfinite(start_noise) and start_noise >= 0):
-            raise ValueError(f"start_noise must be finite and >= 0, got {start_noise!r}")
+        self.start_noise = check_start_noise(start_noise)
         self.num_envs = b = int(num_envs)
         self.scenario = resolve_scenario(scenario)
         self.task_config = resolve_task_config(task_config)
-        self.start_noise = float(start_noise)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
@@ -108,15 +112,9 @@ class GCMVectorEnv(VectorEnv):
         self.dynamics = BatchedKinematic3D(
             b, n, dt=dt, v_max=v_max, yaw_rate_max=yaw_rate_max, **dict(dynamics_kwargs or {})
         )
-        rays = default_ray_directions()
-        self.world = World(
-            self.scenario,
-            self.dynamics,
-            ray_directions=rays,
-            ray_range=self.task_config.ray_range,
-            rays_see_bounds=self.task_config.rays_see_bounds,
+        self.world, self.task = make_world_task(
+            self.scenario, self.dynamics, self.task_config, v_max
         )
-        self.task = Task(self.scenario, self.task_config, v_max=v_max, n_rays=len(rays))
         self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
         self._action_shape = (b, n, self.dynamics.action_dim)
         self.single_action_space = spaces.Box(
@@ -247,11 +245,7 @@ class GCMVectorEnv(VectorEnv):
         if self._state is None:
             raise RuntimeError("call reset() before render()")
         if self._renderer is None:
-            from gcm_env.render import Renderer
-
-            self._renderer = Renderer(
-                self.scenario, width=self.render_size[0], height=self.render_size[1]
-            )
+            self._renderer = make_renderer(self.scenario, self.render_size, "rgb_array", 0.0)
         frame = self._renderer.render(self._state.q[0], self._state.adjacency[0], mode="rgb_array")
         return (frame,)
 
