@@ -17,7 +17,9 @@ Edge cost (**choice**, the paper does not say): the objective's ``motion_cost``,
 integral of ``c`` over the arc length in the space of all positions (:mod:`baselines.cost`), so
 the graph search minimises average cost x length. Departures: AT-RRT was mono-directional; here
 the default follows T-RRT's (bidirectional): once the two trees meet they form one graph and
-cycles join nodes of either tree.
+cycles join nodes of either tree. With ``bidirectional=False`` it is the paper's mono tree, and
+its first solution comes from T-RRT's mono goal connection (greedy by default, see
+:mod:`baselines.trrt`); the goal joins the graph as a node (``_on_goal_added``).
 """
 
 from __future__ import annotations

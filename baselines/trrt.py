@@ -17,17 +17,34 @@ One iteration (phases numbered as in :meth:`TRRT._run_batch` and :meth:`TRRT._it
    rejected while refinement nodes exceed ``rho`` of the tree's nodes;
 6. transition test (enhanced or original);
 7. add the node;
-8. try to connect it: mono, to the goal when within ``connect_factor * delta`` along a valid
-   local path whose cost is monotone between its two ends (the spec's rule; see
-   :meth:`TRRT._try_connect` for the direction); bi, by default BiT-RRT's greedy connection
+8. try to connect it, by default greedily (``connect="greedy"``): bi, BiT-RRT's connection
    (Devaurs 2016, OMPL's ``BiTRRT``): the other tree extends from its nearest node toward the
    new node in ``delta`` steps, each valid and accepted by that tree's own transition test,
-   until it reaches it (``connect="direct"`` gives the spec's single local path instead).
+   until it reaches it; mono, the same toward the goal: the tree extends from the new node
+   toward the goal in ``delta`` steps, each an ordinary extension with the goal as sample
+   (valid, accepted by the transition test) until one reaches the goal
+   (:meth:`TRRT._connect_goal_greedy`). ``connect="direct"`` gives the spec's rule instead:
+   one local path to the goal (mono) or the other tree's nearest node (bi) when within
+   ``connect_factor * delta``, valid and with its cost monotone between its two ends (see
+   :meth:`TRRT._try_connect` for the direction).
 
 Choice: bidirectional with greedy connection is the default because it is what meets the
 project's time target on ``academic`` (median iterations to a path about 25 % fewer than with
-``"direct"``, and the mono tree often fails within 20 s there: the goal formation around a pole
-is hard to enter from one side).
+``"direct"``).
+
+Why the mono tree connects greedily by default (a departure from the spec's direct rule, kept
+as ``connect="direct"``): on ``academic`` the goal (a square of side 2 around a pole, cost
+16.5) lies in a narrow valid region costlier than the tree's surroundings (compact formations,
+cost about 3). The tree crowds the goal region but its nodes stay about 2 m (largest robot
+motion) from the goal, where a single straight local path to the goal is mostly invalid (the
+links weaken below ``lambda2_min`` on the way) or not monotone in cost, so the direct rule
+tried about 50 connections in 90 000 iterations and failed 3 seeds of 3 in 30 s. Reaching the
+goal by ordinary extension alone (as OMPL's ``TRRT`` does: it tests every new node for the
+goal and relies on its goal bias) needs a goal-biased sample for each of the last steps, which
+at the spec's ``goal_bias = 0.05`` is too rare. The greedy connection is RRT-Connect's
+"connect" toward the goal: every node it adds is a valid extension toward the goal, as a run
+of goal-biased samples would add, transition-tested except where it climbs no higher than the
+goal's own cost (``goal_climb``, see :class:`TRRTParams`; ``goal_climb=False`` tests every step).
 
 Speed: the per-iteration work that does not depend on the tree's growth is done for
 ``batch_size`` iterations at once (samples, nearest neighbours, steps, and the validity of the
@@ -75,15 +92,29 @@ class TRRTParams:
         rho: largest fraction of refinement nodes (minimal expansion control), [0, 1].
         transition: ``"enhanced"`` (Devaurs 2013, default) or ``"original"`` (Jaillet 2010).
         bidirectional: grow a tree from the start and one from the goal (default True).
-        connect: how a new node is joined to the other tree (bidirectional only; the mono tree
-            always connects ``"direct"`` to the goal). ``"direct"``: the spec's single local
-            path when the nearest node is within ``connect_factor * delta``, its cost monotone
-            between its ends. ``"greedy"`` (default): BiT-RRT's connection as in Devaurs 2016
-            and OMPL's ``BiTRRT``: the other tree extends from its nearest node toward the new
-            node in steps of ``delta``, each step a valid local path that passes that tree's
-            transition test, until it reaches the node or a step fails (at most
-            ``max_connect_steps``).
-        connect_factor: try to connect when the target is within this many ``delta``.
+        connect: how a new node is joined to the other tree (bi) or the goal (mono).
+            ``"direct"``: the spec's single local path when the target (the other tree's
+            nearest node, or the goal) is within ``connect_factor * delta``, its cost monotone
+            between its ends. ``"greedy"`` (default): bi, BiT-RRT's connection as in Devaurs
+            2016 and OMPL's ``BiTRRT``: the other tree extends from its nearest node toward the
+            new node in steps of ``delta``, each step a valid local path that passes that
+            tree's transition test, until it reaches the node or a step fails (at most
+            ``max_connect_steps``); mono, the tree extends the same way from the new node
+            toward the goal (see the module docstring for why this is the mono default).
+        goal_climb: mono greedy connection only: a step whose end costs at most the goal's cost
+            (``+ connect_tolerance``) is accepted without the transition test (default True).
+            Every path must climb to the goal's cost, so such a climb is no detour and crosses
+            no barrier above the goal, the property the spec's monotone rule guarantees for a
+            direct connection; a step costlier than the goal still faces the transition test
+            (and ``cost_threshold``). On ``academic`` (goal cost 16.5 among formations of cost
+            about 3), seeds 0-9, it solved 10 of 10 within 60 s against 9 of 10 and took a
+            median of about 16 500 iterations against 29 000: the enhanced test cools the tree
+            by ``2**(dc / (range_fraction * range))`` at every accepted climb, so a climb of 13
+            in ``delta`` steps stalls until rejections warm it again.
+            False: every step faces the transition test (T-RRT's rule for every extension).
+            Without the transition test at all the paths crossed barriers of cost 70-95.
+        connect_factor: try a ``"direct"`` connection when the target is within this many
+            ``delta``.
         max_connect_steps: longest greedy connection, in steps.
         connect_tolerance: slack on the monotone-cost test of a connection, cost units.
         init_temperature: initial temperature ``T`` of each tree, cost units (OMPL's 100).
@@ -103,6 +134,7 @@ class TRRTParams:
     connect: str = "greedy"
     connect_factor: float = 3.0
     max_connect_steps: int = 50
+    goal_climb: bool = True
     connect_tolerance: float = 1e-9
     init_temperature: float = 100.0
     temperature_exponent: float = 0.1
@@ -284,10 +316,31 @@ class _Tree:
         return np.maximum(d2, 0.0)
 
     def nearest_many(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest node of each of ``qs`` (K, N, 4): ``(index (K,), squared distance (K,))``."""
-        d2 = self.sq_distances_many(qs)
-        idx = np.argmin(d2, axis=0)
-        return idx, d2[idx, np.arange(len(qs))]
+        """Nearest node of each of ``qs`` (K, N, 4): ``(index (K,), squared distance (K,))``.
+
+        Exact, with the yaw term computed only where it can change the answer: it lies in
+        ``[0, yaw_weight**2 * N * pi**2]``, so only nodes whose position distance is within that
+        of the smallest can be nearest (wrapping every yaw difference of a large tree was most
+        of the planner's time).
+        """
+        if self.yaw_weight <= 0:
+            d2 = self.sq_distances_many(qs)
+            idx = np.argmin(d2, axis=0)
+            return idx, d2[idx, np.arange(len(qs))]
+        n, k = self.n, len(qs)
+        x = qs[:, :, :3].reshape(k, -1)
+        pos_d2 = self.pos_sq[:n, None] - 2.0 * (self.pos[:n] @ x.T) + np.einsum("ij,ij->i", x, x)
+        slack = (self.yaw_weight * math.pi) ** 2 * self.n_robots * (1.0 + 1e-9) + 1e-12
+        bound = pos_d2.min(axis=0) + slack
+        idx = np.empty(k, dtype=np.int64)
+        best = np.empty(k)
+        for j in range(k):
+            cand = np.flatnonzero(pos_d2[:, j] <= bound[j])
+            dy = wrap_angle(self.q[cand, :, 3] - qs[j, :, 3])
+            d2 = np.maximum(pos_d2[cand, j] + (self.yaw_weight**2) * np.sum(dy * dy, axis=1), 0)
+            m = int(np.argmin(d2))
+            idx[j], best[j] = cand[m], d2[m]
+        return idx, best
 
     def nearest(self, q: np.ndarray) -> int:
         return int(self.nearest_many(q[None])[0][0])
@@ -639,7 +692,9 @@ class TRRT:
     def _try_connect(self, s: _Search, ti: int, node: int) -> bool:
         """Try to join node ``node`` of tree ``ti`` to the goal (mono) or the other tree (bi).
 
-        The local path must be valid and its cost monotone between its ends (non-increasing
+        ``connect="greedy"`` hands over to :meth:`_connect_greedy` (bi) or
+        :meth:`_connect_goal_greedy` (mono). ``"direct"`` (the spec's rule, below): the local
+        path must be valid and its cost monotone between its ends (non-increasing
         from the costlier end to the cheaper one, within ``connect_tolerance``). Direction:
         the goal tree grows *from* the goal, so "downhill" for it points away from the goal;
         requiring the profile to be non-increasing in the path direction would favour the
@@ -648,8 +703,10 @@ class TRRT:
         and it never crosses a cost barrier higher than both ends.
         """
         p = self.params
-        if p.bidirectional and p.connect == "greedy":
-            return self._connect_greedy(s, ti, node)
+        if p.connect == "greedy":
+            if p.bidirectional:
+                return self._connect_greedy(s, ti, node)
+            return self._connect_goal_greedy(s, node)
         tree = s.trees[ti]
         q = tree.q[node]
         c_q = float(tree.cost[node])
@@ -709,6 +766,50 @@ class TRRT:
                 s.connection = (ti, node, tj, j, None)
                 self._on_connected(s)
                 return True
+        return False
+
+    def _connect_goal_greedy(self, s: _Search, node: int) -> bool:
+        """Mono: extend the tree from ``node`` toward the goal in ``delta`` steps.
+
+        Each step is a T-RRT extension with the goal as its sample: a valid local path, accepted
+        by the tree's transition test, without expansion control (the steps are not
+        refinements of explored space), repeated until the goal is reached (it becomes a node,
+        and the search is solved) or a step fails (the nodes added so far stay in the tree).
+        With ``goal_climb`` (default) a step whose end costs no more than the goal is accepted
+        without the transition test (see :class:`TRRTParams`); costlier steps still face it.
+        """
+        p = self.params
+        st = s.stats
+        tree = s.trees[0]
+        j = node
+        st.connect_attempts += 1
+        for _ in range(p.max_connect_steps):
+            q_from = tree.q[j]
+            q_step, reached = self.space.steer(q_from, s.goal, p.delta)
+            if reached:
+                q_step = s.goal
+            check = self.checker.check_motion(q_from, q_step)
+            if not check.valid:
+                st.connect_rejected_invalid += 1
+                return False
+            c_from, c_step = float(tree.cost[j]), check.end_cost
+            climb = (
+                p.goal_climb
+                and c_step <= s.goal_cost + p.connect_tolerance
+                and c_step <= p.cost_threshold
+            )
+            if not climb and self._transition(s, tree, c_from, c_step, q_from, q_step) != "accept":
+                st.connect_rejected_cost += 1
+                return False
+            parent = j
+            j = tree.add(q_step, c_step, float(check.lambda2[-1]), parent, s.new_gid())
+            if reached:
+                self._on_goal_added(s, parent, j, check)
+                s.connection = (0, j, 0, j, check)
+                self._on_connected(s)
+                return True
+            st.connect_nodes += 1
+            self._on_node_added(s, 0, j, parent, check)
         return False
 
     def _on_goal_added(self, s: _Search, parent: int, goal_node: int, check: MotionCheck):
@@ -774,7 +875,7 @@ class TRRT:
             f"{st.rejected_expansion} expansion control, {st.rejected_transition} transition, "
             f"{st.rejected_cost_threshold} cost threshold; {st.connect_attempts} connection "
             f"attempts ({st.connect_rejected_invalid} invalid, {st.connect_rejected_cost} "
-            f"not monotone in cost)"
+            f"rejected on cost: not monotone, or failed the transition test)"
         )
 
 

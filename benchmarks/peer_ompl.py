@@ -19,7 +19,9 @@ runtime never shares an interpreter with ours. Both planners see the same proble
 * **parameters**: range ``= delta * sqrt(N)`` (OMPL's distance is the ``3N``-space norm; our
   ``delta`` bounds the motion of each robot, and a fleet moving together moves ``sqrt(N)``
   times farther in that norm), goal bias 0.05, initial temperature 100, frontier node ratio
-  ``rho = 0.1`` and frontier threshold = the range (a refinement step reaches its sample), and
+  ``rho = 0.1`` and frontier threshold just below the range (a refinement step reaches its
+  sample, as in ours; OMPL counts a step as frontier only when it is *longer* than the
+  threshold, and a clipped step measures exactly the range), and
   temperature change factor ``0.1 ln 2`` (our ``T *= 2^0.1`` on a rejection).
 * **seeds**: ``ompl.util.RNG.setSeed(seed + 1)`` in a fresh process per run (OMPL turns seed 0
   into 1); ours ``numpy.random.default_rng(seed)``.
@@ -143,7 +145,9 @@ def run_worker(args: argparse.Namespace) -> None:
     planner.setGoalBias(ours.goal_bias)
     planner.setInitTemperature(ours.init_temperature)
     planner.setFrontierNodeRatio(ours.rho)
-    planner.setFrontierThreshold(rng)
+    # OMPL measures a clipped step as exactly `range` and counts only steps *beyond* the threshold
+    # as frontier ones: a threshold of `range` itself would make every step a refinement.
+    planner.setFrontierThreshold(rng * (1.0 - 1e-6))
     planner.setTempChangeFactor(0.1 * math.log(2.0))
     planner.setProblemDefinition(pdef)
     planner.setup()

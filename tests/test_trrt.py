@@ -23,6 +23,7 @@ from baselines.pipeline import build_problem, make_planner, plan_once, plan_resu
 from baselines.trrt import TRRTParams
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import load_scenario, scenario_from_dict
+from tests.conftest import enclosed_goal_dict
 
 RES = 0.05
 
@@ -56,30 +57,7 @@ def stats_add_up(st) -> None:
 
 def enclosed_goal_scenario():
     """Start outside, goal inside a closed box: start and goal valid, no path exists."""
-    walls = [
-        ([7.95, 2.5, 1.5], [0.1, 3.2, 1.2]),
-        ([11.05, 2.5, 1.5], [0.1, 3.2, 1.2]),
-        ([9.5, 0.95, 1.5], [3.2, 0.1, 1.2]),
-        ([9.5, 4.05, 1.5], [3.2, 0.1, 1.2]),
-        ([9.5, 2.5, 0.95], [3.2, 3.2, 0.1]),
-        ([9.5, 2.5, 2.05], [3.2, 3.2, 0.1]),
-    ]
-    return scenario_from_dict(
-        {
-            "name": "enclosed",
-            "bounds": {"min": [0, 0, 0], "max": [12, 5, 3]},
-            "obstacles": [{"type": "box", "center": c, "size": s} for c, s in walls],
-            "fleet": {
-                "start": [[1, 1.5, 1.5, 0], [1, 3.5, 1.5, 0], [3, 1.5, 1.5, 0], [3, 3.5, 1.5, 0]],
-                "goal": [
-                    [8.5, 1.5, 1.5, 0],
-                    [8.5, 3.5, 1.5, 0],
-                    [10.5, 1.5, 1.5, 0],
-                    [10.5, 3.5, 1.5, 0],
-                ],
-            },
-        }
-    )
+    return scenario_from_dict(enclosed_goal_dict())
 
 
 @pytest.fixture(scope="module")
@@ -122,6 +100,8 @@ def test_same_seed_same_path(academic, open_problem):
         ("trrt", {"transition": "original"}),
         ("trrt", {"connect": "direct"}),
         ("trrt-mono", {"transition": "original"}),
+        ("trrt-mono", {"connect": "direct"}),
+        ("trrt-mono", {"goal_climb": False}),
     ],
 )
 def test_variants_give_valid_paths(open_problem, planner, overrides):
@@ -129,6 +109,30 @@ def test_variants_give_valid_paths(open_problem, planner, overrides):
     assert_plan_ok(open_problem.scenario, path)
     stats_add_up(st)
     assert st.planner == planner
+
+
+@pytest.mark.parametrize("seed", [0, 1, 7])
+def test_mono_trrt_academic_path_is_valid(academic, seed):
+    # the mono tree's greedy goal connection: academic's goal is costlier than its surroundings
+    path, st = plan_once(academic, seed, planner="trrt-mono", time_limit=60)
+    assert st.solved and st.stop_reason == "solved", st.failure
+    assert_plan_ok(academic.scenario, path)
+    stats_add_up(st)
+    assert st.nodes_per_tree == [st.nodes] and st.connect_attempts > 0 and st.connect_nodes > 0
+    # the last node is the goal itself, reached by a greedy connection step
+    assert np.array_equal(path[-1], academic.scenario.goal)
+
+
+def test_mono_greedy_connection_is_deterministic_and_direct_is_the_spec_rule(academic):
+    a, sa = plan_once(academic, 7, planner="trrt-mono", time_limit=None, max_iterations=20_000)
+    b, sb = plan_once(academic, 7, planner="trrt-mono", time_limit=None, max_iterations=20_000)
+    assert a is not None and np.array_equal(a, b) and sa.nodes == sb.nodes
+    # the spec's direct rule makes no greedy nodes: every node is an extension node (+ root)
+    _, sd = plan_once(
+        academic, 7, planner="trrt-mono", connect="direct", time_limit=None, max_iterations=3000
+    )
+    assert sd.connect_nodes == 0 and sd.nodes == sd.accepted + 1 + sd.solved
+    stats_add_up(sd)
 
 
 def test_original_transition_on_academic(academic):
@@ -237,6 +241,23 @@ def test_atrrt_improves_and_stays_valid(open_problem):
         cfg = open_problem.checker.motion_configs(r.path[k], r.path[k + 1], include_start=True)
         total += obj.motion_cost(cfg, obj.cost(cfg))
     assert total == pytest.approx(st.best_solution_cost, rel=1e-6)
+
+
+@pytest.mark.parametrize("connect", ["greedy", "direct"])
+def test_atrrt_mono_improves_and_stays_valid(open_problem, connect):
+    r = plan_result(
+        open_problem,
+        1,
+        planner="atrrt",
+        bidirectional=False,
+        connect=connect,
+        time_limit=None,
+        max_iterations=4000,
+    )
+    st = r.stats
+    assert_plan_ok(open_problem.scenario, r.path)
+    assert st.solved and len(st.nodes_per_tree) == 1 and st.cycles_added > 0
+    assert st.best_solution_cost <= st.first_solution_cost + 1e-9
 
 
 def test_atrrt_node_limit_and_interrupt(open_problem):
