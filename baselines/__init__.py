@@ -3,6 +3,7 @@
 Kept apart from the geometry as OMPL keeps its planners apart: :mod:`baselines.space` (the
 configuration space), :mod:`baselines.validity` (configuration and local-path validity),
 :mod:`baselines.cost` (the objective), :mod:`baselines.sampling` (shooting functions),
+:mod:`baselines.tree` (the search tree), :mod:`baselines.result` (what a planner returns),
 :mod:`baselines.trrt` and :mod:`baselines.atrrt` (planners) see no obstacle and import no fcl;
 :mod:`baselines.pipeline` wires a scenario's GCM model into them.
 

@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import heapq
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.trrt import TRRT, PlannerStats, PlanResult, TRRTParams, _dedupe, _Search
+from baselines.result import PlannerStats, PlanResult, dedupe_waypoints
+from baselines.trrt import TRRT, TRRTParams, _Search
 from baselines.validity import MotionCheck
 
 
@@ -101,12 +101,7 @@ class ATRRT(TRRT):
             if reason:
                 s.stats.stop_reason = reason
                 break
-            if progress is not None:
-                now = time.perf_counter()
-                if now - last_progress >= progress_interval:
-                    last_progress = now
-                    self._update_stats(s)
-                    progress(s.stats)
+            last_progress = self._report_progress(s, progress, progress_interval, last_progress)
         if s.connection is None:
             return self._finish(s, None)
         found = self._best_path(s)
@@ -248,5 +243,5 @@ class ATRRT(TRRT):
         q = np.stack([s.trees[ti].q[i] for ti, i in (g["where"][k] for k in order)])
         c = np.array([s.trees[ti].cost[i] for ti, i in (g["where"][k] for k in order)])
         lam = np.array([s.trees[ti].lam[i] for ti, i in (g["where"][k] for k in order)])
-        q, c, lam = _dedupe(q, c, lam)
+        q, c, lam = dedupe_waypoints(q, c, lam)
         return q, c, lam, float(dist[g["goal"]])

@@ -65,6 +65,8 @@ from typing import Protocol
 
 import numpy as np
 
+from baselines.space import segment_configs, wrap_angle
+
 __all__ = [
     "CostModel",
     "NEBParams",
@@ -194,33 +196,8 @@ class NEBResult:
 
 # --------------------------------------------------------------------------- local paths
 
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to ``[-pi, pi)``."""
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def segment_configs(qa: np.ndarray, qb: np.ndarray, resolution: float) -> np.ndarray:
-    """Configurations checked on the local path from ``qa`` to ``qb``.
-
-    Positions are interpolated linearly, yaw along the shortest arc. With ``d`` the largest
-    displacement of any robot, ``n = max(1, ceil(d / resolution))`` steps are taken, so the
-    returned ``(n + 1, N, 4)`` array holds both ends and consecutive configurations differ by at
-    most ``resolution`` metres for every robot.
-
-    Args:
-        qa: start configuration, ``(N, 4)``.
-        qb: end configuration, ``(N, 4)``.
-        resolution: largest motion of any robot between checked configurations, m.
-    """
-    d = float(np.sqrt(np.max(np.sum((qb[:, :3] - qa[:, :3]) ** 2, axis=-1))))
-    n = max(1, math.ceil(d / resolution - 1e-9))
-    t = (np.arange(n + 1) / n)[:, None, None]
-    out = np.empty((n + 1,) + qa.shape)
-    out[..., :3] = qa[None, :, :3] + t * (qb[None, :, :3] - qa[None, :, :3])
-    out[-1, :, :3] = qb[:, :3]
-    out[..., 3] = _wrap(qa[None, :, 3] + t[..., 0] * _wrap(qb[:, 3] - qa[:, 3])[None])
-    return out
+# A local path is discretised by :func:`baselines.space.segment_configs` (re-exported here), the
+# configurations the planner's validity checker checks.
 
 
 def path_segments_valid(model: CostModel, path: np.ndarray, resolution: float) -> np.ndarray:
@@ -263,7 +240,7 @@ def resample_path(path: np.ndarray, max_step: float) -> np.ndarray:
     for k in range(len(path) - 1):
         qa, qb = path[k], path[k + 1]
         d = float(np.max(np.linalg.norm(qb[:, :3] - qa[:, :3], axis=1)))
-        dyaw = float(np.max(np.abs(_wrap(qb[:, 3] - qa[:, 3]))))
+        dyaw = float(np.max(np.abs(wrap_angle(qb[:, 3] - qa[:, 3]))))
         if d == 0.0 and dyaw == 0.0:
             continue
         n = max(1, math.ceil(d / max_step - 1e-9))

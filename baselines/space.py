@@ -29,6 +29,73 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     return (np.asarray(a, dtype=float) + math.pi) % TWO_PI - math.pi
 
 
+def max_position_motion(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Largest single-robot position displacement from ``a`` to ``b`` (``(..., N, 4)``, yaw
+    ignored), m: ``(...)``."""
+    dp = np.asarray(b, dtype=float)[..., :3] - np.asarray(a, dtype=float)[..., :3]
+    return np.sqrt(np.max(np.sum(dp * dp, axis=-1), axis=-1))
+
+
+def interpolate(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Configurations on the local path from ``a`` to ``b`` (both ``(N, 4)``).
+
+    Positions move on the straight segment; yaw turns along the shortest angle and is
+    returned wrapped to ``[-pi, pi)``.
+
+    Args:
+        a: (N, 4) start configuration.
+        b: (N, 4) end configuration.
+        t: scalar or (K,) fractions in [0, 1].
+
+    Returns:
+        (N, 4) for a scalar ``t``, else (K, N, 4). ``t = 1`` returns ``b`` exactly (with
+        its yaw wrapped), so a tree node reached by a full step equals its target.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    tt = np.asarray(t, dtype=float)
+    scalar = tt.ndim == 0
+    tt = tt.reshape(-1, 1, 1)
+    d = b - a
+    d[:, 3] = (d[:, 3] + math.pi) % TWO_PI - math.pi
+    out = a + tt * d
+    out[..., 3] = (out[..., 3] + math.pi) % TWO_PI - math.pi
+    full = tt[:, 0, 0] == 1.0
+    if full.any():
+        out[full, :, :3] = b[:, :3]
+    return out[0] if scalar else out
+
+
+def n_segments(a: np.ndarray, b: np.ndarray, resolution: float) -> int:
+    """Number of equal steps needed so no robot moves more than ``resolution`` m per step."""
+    d = float(max_position_motion(a, b))
+    return max(1, math.ceil(d / resolution - 1e-9))
+
+
+def segment_configs(
+    a: np.ndarray, b: np.ndarray, resolution: float, *, include_start: bool = True
+) -> np.ndarray:
+    """The local path from ``a`` to ``b`` (both ``(N, 4)``) at ``resolution``.
+
+    The one discretisation of a local path in ``baselines``: the validity checker checks these
+    configurations and the NEB smoother evaluates them. With ``K = n_segments(a, b,
+    resolution)``, the configurations at ``t = k / K`` are returned, so consecutive ones differ
+    by at most ``resolution`` m of position for every robot, and the last is ``b``.
+
+    Args:
+        a: (N, 4) start configuration.
+        b: (N, 4) end configuration.
+        resolution: largest motion of any robot between consecutive configurations, m (> 0).
+        include_start: include ``a`` itself (``t = 0``; default True).
+
+    Returns:
+        (K + 1, N, 4) with ``include_start``, else (K, N, 4) (``t = 1/K, ..., 1``).
+    """
+    n = n_segments(a, b, resolution)
+    t = np.arange(0 if include_start else 1, n + 1) / n
+    return interpolate(a, b, t)
+
+
 @dataclass(frozen=True)
 class FleetSpace:
     """The space of fleet configurations ``(N, 4)`` inside an axis-aligned workspace.
@@ -129,39 +196,13 @@ class FleetSpace:
 
     def max_position_motion(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Largest single-robot position displacement (yaw ignored), m: ``(...)``."""
-        dp = np.asarray(b, dtype=float)[..., :3] - np.asarray(a, dtype=float)[..., :3]
-        return np.sqrt(np.max(np.sum(dp * dp, axis=-1), axis=-1))
+        return max_position_motion(a, b)
 
     # ------------------------------------------------------------------ interpolation
 
     def interpolate(self, a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
-        """Configurations on the local path from ``a`` to ``b`` (both ``(N, 4)``).
-
-        Positions move on the straight segment; yaw turns along the shortest angle and is
-        returned wrapped to ``[-pi, pi)``.
-
-        Args:
-            a: (N, 4) start configuration.
-            b: (N, 4) end configuration.
-            t: scalar or (K,) fractions in [0, 1].
-
-        Returns:
-            (N, 4) for a scalar ``t``, else (K, N, 4). ``t = 1`` returns ``b`` exactly (with
-            its yaw wrapped), so a tree node reached by a full step equals its target.
-        """
-        a = np.asarray(a, dtype=float)
-        b = np.asarray(b, dtype=float)
-        tt = np.asarray(t, dtype=float)
-        scalar = tt.ndim == 0
-        tt = tt.reshape(-1, 1, 1)
-        d = b - a
-        d[:, 3] = (d[:, 3] + math.pi) % TWO_PI - math.pi
-        out = a + tt * d
-        out[..., 3] = (out[..., 3] + math.pi) % TWO_PI - math.pi
-        full = tt[:, 0, 0] == 1.0
-        if full.any():
-            out[full, :, :3] = b[:, :3]
-        return out[0] if scalar else out
+        """Configurations on the local path from ``a`` to ``b``: :func:`interpolate`."""
+        return interpolate(a, b, t)
 
     def steer(self, a: np.ndarray, b: np.ndarray, delta: float) -> tuple[np.ndarray, bool]:
         """Step from ``a`` toward ``b`` by at most ``delta`` of :meth:`max_motion`.
@@ -202,17 +243,16 @@ class FleetSpace:
 
     def n_segments(self, a: np.ndarray, b: np.ndarray, resolution: float) -> int:
         """Number of equal steps needed so no robot moves more than ``resolution`` m per step."""
-        d = float(self.max_position_motion(a, b))
-        return max(1, math.ceil(d / resolution - 1e-9))
+        return n_segments(a, b, resolution)
 
     def discretise(self, a: np.ndarray, b: np.ndarray, resolution: float) -> np.ndarray:
         """The local path from ``a`` to ``b`` at ``resolution`` (m per robot per step).
 
         Returns:
-            (K + 1, N, 4) configurations including both ends, ``K = n_segments``.
+            (K + 1, N, 4) configurations including both ends, ``K = n_segments``: exactly
+            those the validity checker checks (:func:`segment_configs`).
         """
-        n = self.n_segments(a, b, resolution)
-        return self.interpolate(a, b, np.linspace(0.0, 1.0, n + 1))
+        return segment_configs(a, b, resolution)
 
     def path_length(self, path: np.ndarray) -> float:
         """Arc length of a waypoint path ``(M, N, 4)`` in the space of all positions, m."""

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from baselines.space import wrap_angle
+
 __all__ = ["TrajectoryLimits", "Trajectory", "time_parameterise"]
 
 
@@ -67,10 +69,6 @@ class TrajectoryLimits:
             raise ValueError(f"TrajectoryLimits.corner_jump = {self.corner_jump!r} must be >= 0")
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
 class Trajectory:
     """A synchronised fleet trajectory along a piecewise-linear path.
 
@@ -93,7 +91,7 @@ class Trajectory:
         lim = limits
         r = lim.v_max / lim.yaw_rate_max
         dp = np.diff(q[..., :3], axis=0)  # (K, N, 3)
-        dy = _wrap(np.diff(q[..., 3], axis=0))  # (K, N)
+        dy = wrap_angle(np.diff(q[..., 3], axis=0))  # (K, N)
         lp = np.linalg.norm(dp, axis=-1).max(-1) if len(dp) else np.zeros(0)
         ly = np.abs(dy).max(-1) if len(dy) else np.zeros(0)
         ell = np.maximum(lp, r * ly)
@@ -185,7 +183,7 @@ class Trajectory:
             frac = (s / self._ell[j])[:, None]
             out = np.empty((len(ts),) + self.waypoints.shape[1:])
             out[..., :3] = self.waypoints[k, :, :3] + frac[..., None] * self._dp[k]
-            out[..., 3] = _wrap(self.waypoints[k, :, 3] + frac * self._dy[k])
+            out[..., 3] = wrap_angle(self.waypoints[k, :, 3] + frac * self._dy[k])
         return out[0] if np.ndim(t) == 0 else out
 
     def velocity(self, t: float | np.ndarray) -> np.ndarray:

@@ -72,9 +72,13 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from baselines.cost import GCMObjective
+from baselines.result import PlannerStats, PlanResult, dedupe_waypoints
 from baselines.sampling import Sampler
 from baselines.space import FleetSpace, wrap_angle
+from baselines.tree import SearchTree
 from baselines.validity import MotionCheck, ValidityChecker
+
+__all__ = ["CONNECTS", "TRANSITIONS", "PlanResult", "PlannerStats", "TRRT", "TRRTParams"]
 
 TRANSITIONS = ("enhanced", "original")
 CONNECTS = ("greedy", "direct")
@@ -178,195 +182,10 @@ class TRRTParams:
 
 
 @dataclass
-class PlannerStats:
-    """What a planner run did, and why it stopped.
-
-    ``accepted`` counts nodes added by extension steps; the ``rejected_*`` counters split the
-    other extension attempts by the first test that failed. ``acceptance_rate`` is the paper's
-    "node acceptance" (Table III). Times are seconds of wall time from the start of ``solve``.
-    """
-
-    planner: str
-    solved: bool = False
-    # solved | time_limit | iteration_limit | node_limit | stopped | invalid_start | invalid_goal
-    stop_reason: str = ""
-    failure: str | None = None  # why no path, in words
-    iterations: int = 0
-    nodes: int = 0
-    nodes_per_tree: list[int] = field(default_factory=list)
-    accepted: int = 0
-    rejected_invalid: int = 0
-    rejected_expansion: int = 0
-    rejected_transition: int = 0
-    rejected_cost_threshold: int = 0
-    null_steps: int = 0  # samples equal to their nearest node (no step, not an attempt)
-    connect_attempts: int = 0
-    connect_rejected_invalid: int = 0
-    connect_rejected_cost: int = 0
-    connect_nodes: int = 0  # nodes added by greedy connection steps
-    time_to_first_solution: float | None = None
-    iterations_to_first_solution: int | None = None
-    elapsed: float = 0.0
-    temperatures: list[float] = field(default_factory=list)
-    model_evaluations: int = 0
-    cycles_added: int = 0
-    first_solution_cost: float | None = None  # AT-RRT: graph cost of the first path
-    best_solution_cost: float | None = None  # AT-RRT: graph cost of the returned path
-
-    @property
-    def rejected(self) -> int:
-        return (
-            self.rejected_invalid
-            + self.rejected_expansion
-            + self.rejected_transition
-            + self.rejected_cost_threshold
-        )
-
-    @property
-    def acceptance_rate(self) -> float:
-        """Accepted extension nodes over all extension attempts (0 when none)."""
-        total = self.accepted + self.rejected
-        return self.accepted / total if total else 0.0
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["rejected"] = self.rejected
-        d["acceptance_rate"] = self.acceptance_rate
-        return d
-
-
-@dataclass
-class PlanResult:
-    """A planner's answer: a path (None when none was found) and the statistics.
-
-    Attributes:
-        path: (M, N, 4) waypoints from start to goal; each consecutive pair is a valid local
-            path at the checker's resolution. None when unsolved.
-        costs: (M,) state costs of the waypoints.
-        lambda2: (M,) their ``lambda2``.
-        stats: :class:`PlannerStats`.
-    """
-
-    path: np.ndarray | None
-    costs: np.ndarray | None
-    lambda2: np.ndarray | None
-    stats: PlannerStats
-
-    @property
-    def solved(self) -> bool:
-        return self.path is not None
-
-
-class _Tree:
-    """Nodes in preallocated growing buffers, with a vectorised nearest-neighbour query."""
-
-    def __init__(self, n_robots: int, capacity: int, yaw_weight: float, temperature: float):
-        self.n_robots = n_robots
-        self.yaw_weight = yaw_weight
-        self.n = 0
-        self.q = np.empty((capacity, n_robots, 4))
-        self.pos = np.empty((capacity, 3 * n_robots))  # flat positions, for distances
-        self.pos_sq = np.empty(capacity)  # their squared norms
-        self.cost = np.empty(capacity)
-        self.lam = np.empty(capacity)
-        self.parent = np.empty(capacity, dtype=np.int64)
-        self.gid = np.empty(capacity, dtype=np.int64)  # global node id (AT-RRT graph)
-        self.n_refine = 0
-        self.temperature = temperature
-        self.n_fail = 0
-        self.c_min = math.inf
-        self.c_max = -math.inf
-
-    def _grow(self) -> None:
-        cap = 2 * len(self.cost)
-        for name in ("q", "pos", "pos_sq", "cost", "lam", "parent", "gid"):
-            old = getattr(self, name)
-            new = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
-            new[: self.n] = old[: self.n]
-            setattr(self, name, new)
-
-    def add(self, q: np.ndarray, cost: float, lam: float, parent: int, gid: int) -> int:
-        if self.n == len(self.cost):
-            self._grow()
-        i = self.n
-        self.q[i] = q
-        self.pos[i] = q[:, :3].ravel()
-        self.pos_sq[i] = self.pos[i] @ self.pos[i]
-        self.cost[i] = cost
-        self.lam[i] = lam
-        self.parent[i] = parent
-        self.gid[i] = gid
-        self.n += 1
-        self.c_min = min(self.c_min, cost)
-        self.c_max = max(self.c_max, cost)
-        return i
-
-    def sq_distances_many(self, qs: np.ndarray, lo: int = 0) -> np.ndarray:
-        """Squared metric distances from nodes ``lo..n-1`` to each of ``qs`` (K, N, 4): (n-lo, K).
-
-        Positions by one matrix product (``|P|^2 - 2 P.X + |X|^2``), yaw by wrapped
-        differences, so the metric is exactly :meth:`FleetSpace.distance` squared.
-        """
-        n = self.n
-        x = qs[:, :, :3].reshape(len(qs), -1)
-        d2 = self.pos_sq[lo:n, None] - 2.0 * (self.pos[lo:n] @ x.T) + np.einsum("ij,ij->i", x, x)
-        if self.yaw_weight > 0:
-            dy = wrap_angle(self.q[lo:n, None, :, 3] - qs[None, :, :, 3])
-            d2 += (self.yaw_weight**2) * np.einsum("ijk,ijk->ij", dy, dy)
-        return np.maximum(d2, 0.0)
-
-    def nearest_many(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest node of each of ``qs`` (K, N, 4): ``(index (K,), squared distance (K,))``.
-
-        Exact, with the yaw term computed only where it can change the answer: it lies in
-        ``[0, yaw_weight**2 * N * pi**2]``, so only nodes whose position distance is within that
-        of the smallest can be nearest (wrapping every yaw difference of a large tree was most
-        of the planner's time).
-        """
-        if self.yaw_weight <= 0:
-            d2 = self.sq_distances_many(qs)
-            idx = np.argmin(d2, axis=0)
-            return idx, d2[idx, np.arange(len(qs))]
-        n, k = self.n, len(qs)
-        x = qs[:, :, :3].reshape(k, -1)
-        pos_d2 = self.pos_sq[:n, None] - 2.0 * (self.pos[:n] @ x.T) + np.einsum("ij,ij->i", x, x)
-        slack = (self.yaw_weight * math.pi) ** 2 * self.n_robots * (1.0 + 1e-9) + 1e-12
-        bound = pos_d2.min(axis=0) + slack
-        idx = np.empty(k, dtype=np.int64)
-        best = np.empty(k)
-        for j in range(k):
-            cand = np.flatnonzero(pos_d2[:, j] <= bound[j])
-            dy = wrap_angle(self.q[cand, :, 3] - qs[j, :, 3])
-            d2 = np.maximum(pos_d2[cand, j] + (self.yaw_weight**2) * np.sum(dy * dy, axis=1), 0)
-            m = int(np.argmin(d2))
-            idx[j], best[j] = cand[m], d2[m]
-        return idx, best
-
-    def nearest(self, q: np.ndarray) -> int:
-        return int(self.nearest_many(q[None])[0][0])
-
-    def max_motions(self, q: np.ndarray) -> np.ndarray:
-        """Largest single-robot motion (yaw weighted) from every node to ``q``: (n,)."""
-        n = self.n
-        dp = (self.pos[:n] - q[:, :3].ravel()).reshape(n, self.n_robots, 3)
-        d2 = np.einsum("ijk,ijk->ij", dp, dp)
-        if self.yaw_weight > 0:
-            d2 += (wrap_angle(self.q[:n, :, 3] - q[:, 3]) * self.yaw_weight) ** 2
-        return np.sqrt(d2.max(axis=1))
-
-    def branch(self, i: int) -> list[int]:
-        """Node indices from ``i`` up to the root (inclusive)."""
-        out = [i]
-        while self.parent[out[-1]] >= 0:
-            out.append(int(self.parent[out[-1]]))
-        return out
-
-
-@dataclass
 class _Search:
     """Mutable state of one ``solve`` call."""
 
-    trees: list[_Tree]
+    trees: list[SearchTree]
     rng: np.random.Generator
     stats: PlannerStats
     t0: float
@@ -456,12 +275,28 @@ class TRRT:
             if reason:
                 s.stats.stop_reason = reason
                 return self._finish(s, None)
-            if progress is not None:
-                now = time.perf_counter()
-                if now - last_progress >= progress_interval:
-                    last_progress = now
-                    self._update_stats(s)
-                    progress(s.stats)
+            last_progress = self._report_progress(s, progress, progress_interval, last_progress)
+
+    def _report_progress(
+        self,
+        s: _Search,
+        progress: Callable[[PlannerStats], None] | None,
+        interval: float,
+        last: float,
+    ) -> float:
+        """Call ``progress`` with the live statistics if ``interval`` s passed since ``last``.
+
+        Returns:
+            the time (``time.perf_counter()``) of the latest report: now, or ``last``.
+        """
+        if progress is None:
+            return last
+        now = time.perf_counter()
+        if now - last < interval:
+            return last
+        self._update_stats(s)
+        progress(s.stats)
+        return now
 
     # ------------------------------------------------------------------ set-up and budgets
 
@@ -489,7 +324,7 @@ class TRRT:
         ev = self.checker.evaluate(np.stack([start, goal]))
         n_trees = 2 if p.bidirectional else 1
         trees = [
-            _Tree(
+            SearchTree(
                 self.space.n_robots, p.initial_capacity, self.space.yaw_weight, p.init_temperature
             )
             for _ in range(n_trees)
@@ -657,7 +492,7 @@ class TRRT:
 
     # ------------------------------------------------------------------ transition test
 
-    def _transition(self, s, tree: _Tree, c_i: float, c_j: float, q_i, q_j) -> str:
+    def _transition(self, s, tree: SearchTree, c_i: float, c_j: float, q_i, q_j) -> str:
         """``"accept"``, ``"reject"`` or ``"threshold"``, updating the tree's temperature."""
         p = self.params
         if c_j > p.cost_threshold:
@@ -828,7 +663,7 @@ class TRRT:
         if ta == tb:  # mono: the goal is a node of the single tree
             idx = s.trees[0].branch(na)[::-1]
             t0 = s.trees[0]
-            return _dedupe(t0.q[idx], t0.cost[idx], t0.lam[idx])
+            return dedupe_waypoints(t0.q[idx], t0.cost[idx], t0.lam[idx])
         # bi: start tree branch (root -> node), then the goal tree branch (node -> root).
         if ta == 1:
             na, nb = nb, na
@@ -838,7 +673,7 @@ class TRRT:
         q = np.concatenate([ta_.q[a_idx], tb_.q[b_idx]])
         c = np.concatenate([ta_.cost[a_idx], tb_.cost[b_idx]])
         lam = np.concatenate([ta_.lam[a_idx], tb_.lam[b_idx]])
-        return _dedupe(q, c, lam)
+        return dedupe_waypoints(q, c, lam)
 
     def _update_stats(self, s: _Search) -> None:
         st = s.stats
@@ -877,10 +712,3 @@ class TRRT:
             f"attempts ({st.connect_rejected_invalid} invalid, {st.connect_rejected_cost} "
             f"rejected on cost: not monotone, or failed the transition test)"
         )
-
-
-def _dedupe(q: np.ndarray, c: np.ndarray, lam: np.ndarray):
-    """Drop waypoints identical to their predecessor (a step that reached the other root)."""
-    keep = np.ones(len(q), dtype=bool)
-    keep[1:] = np.any(q[1:] != q[:-1], axis=(1, 2))
-    return q[keep].copy(), c[keep].copy(), lam[keep].copy()

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.space import FleetSpace
+from baselines.space import FleetSpace, segment_configs
 
 
 @dataclass(frozen=True)
@@ -120,10 +120,11 @@ class ValidityChecker:
     def motion_configs(
         self, a: np.ndarray, b: np.ndarray, *, include_start: bool = False
     ) -> np.ndarray:
-        """The configurations checked on the local path ``a -> b``: (K or K + 1, N, 4)."""
-        n = self.space.n_segments(a, b, self.resolution)
-        t = np.arange(0 if include_start else 1, n + 1) / n
-        return self.space.interpolate(a, b, t)
+        """The configurations checked on the local path ``a -> b``: (K or K + 1, N, 4).
+
+        :func:`baselines.space.segment_configs` at the checker's resolution.
+        """
+        return segment_configs(a, b, self.resolution, include_start=include_start)
 
     def check_motion(
         self, a: np.ndarray, b: np.ndarray, *, include_start: bool = False
