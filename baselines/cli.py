@@ -183,7 +183,9 @@ def _smooth(problem, raw: np.ndarray, iters: int, rng, show: bool) -> tuple[np.n
     """NEB-smooth ``raw``; on Ctrl-C keep the last finished sweep. Returns (path, stats)."""
     from baselines.neb import NEBParams, NEBSmoother
 
-    params = NEBParams(resolution=problem.checker.resolution)
+    params = NEBParams(
+        resolution=problem.checker.resolution, planar=problem.space.fixed_height is not None
+    )
     smoother = NEBSmoother(problem.model, params)
     best = {"path": raw, "iterations": 0}
     bar = _Progress(show, float(iters), "smoothing (NEB)", "sweeps")

@@ -118,6 +118,10 @@ class NEBParams:
             after each move of it that is null or refused (default 0.5; 1 is the paper's fixed
             ``delta_bar``).
         min_step: smallest F1 search length, m.
+        planar: robots stay on their horizontal plane (ground robots, a scenario's ``planar``
+            block): the forces lose their vertical component and the F1 search plane
+            perpendicular to ``tau`` becomes the horizontal line perpendicular to it, so the
+            candidates are the two horizontal normals (an extension of the paper, which is 3D).
     """
 
     K1: float = 1.0
@@ -131,6 +135,7 @@ class NEBParams:
     accept: str = "local_path"
     step_shrink: float = 0.5
     min_step: float = 0.05
+    planar: bool = False
 
     @classmethod
     def paper(cls, **overrides: float) -> NEBParams:
@@ -309,10 +314,17 @@ def neb_forces(
         ``(dirs (S, 3), F2 (3,), F3 (3,))``: ``dirs`` are the ``K1 * d_s`` candidates for F1
         (length ``K1 * step``, perpendicular to ``tau``).
     """
-    tau, u, v = _tangent_basis(p_p, p_n)
-    ang = np.arange(params.n_directions) * params.beta_bar
     length = params.delta_bar if step is None else step
-    dirs = params.K1 * length * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
+    if params.planar:
+        flat = np.array([1.0, 1.0, 0.0])
+        p_p, p_c, p_n = p_p * flat, p_c * flat, p_n * flat
+        tau, _, _ = _tangent_basis(p_p, p_n)
+        normal = np.array([-tau[1], tau[0], 0.0])
+        dirs = params.K1 * length * np.stack([normal, -normal])
+    else:
+        tau, u, v = _tangent_basis(p_p, p_n)
+        ang = np.arange(params.n_directions) * params.beta_bar
+        dirs = params.K1 * length * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
     f_is = (p_p - p_c) + (p_n - p_c)
     f_par = float(f_is @ tau) * tau
     f_perp = f_is - f_par

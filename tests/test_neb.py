@@ -255,3 +255,28 @@ def test_a_robot_that_stands_still_is_searched_in_the_horizontal_plane():
     moved = res.path[1:-1, 1, :3] - path[0, 1, :3]
     assert np.any(np.abs(moved[:, 1]) > 0)  # pulled toward y = 5
     np.testing.assert_allclose(moved[:, 2], 0.0, atol=1e-12)  # horizontal plane only
+
+
+@pytest.mark.slow
+def test_planar_smoothing_keeps_the_robots_on_their_plane():
+    from baselines.pipeline import build_problem, plan_once
+
+    problem = build_problem("warehouse")
+    height = problem.space.fixed_height
+    path, _ = plan_once(problem, 0, time_limit=60)
+    assert path is not None and np.allclose(path[..., 2], height)
+    params = NEBParams(resolution=problem.checker.resolution, planar=True)
+    res = NEBSmoother(problem.model, params).smooth(path, 3, np.random.default_rng(0))
+    np.testing.assert_allclose(res.path[..., 2], height)
+    assert problem.checker.check_path(res.path)[0]
+    before = problem.objective.path_cost(path).mean
+    assert problem.objective.path_cost(res.path).mean <= before + 1e-9
+
+
+def test_planar_forces_are_horizontal():
+    prm = NEBParams(planar=True)
+    dirs, f2, f3 = neb_forces(
+        np.array([0.0, 0, 0.5]), np.array([1.0, 0.8, 0.5]), np.array([2.0, 0, 0.5]), prm
+    )
+    assert dirs.shape == (2, 3) and np.allclose(dirs[:, 2], 0) and f2[2] == 0 and f3[2] == 0
+    np.testing.assert_allclose(np.abs(dirs[:, 1]), prm.K1 * prm.delta_bar)
