@@ -1,0 +1,232 @@
+"""Run independent tasks in parallel: local processes or Ray, one process per task.
+
+The one parallel backend of ``gcm demos`` and ``gcm bench``. Each task runs in a process of its
+own, so a task that overruns its ``timeout_s`` is killed from outside (a planner stuck in
+compiled code cannot be interrupted from inside), and a task that crashes the interpreter cannot
+take the others with it. Results come back as tasks complete, in any order, tagged with the
+task's index::
+
+    for i, result in run_tasks(solve_one, tasks, workers=2, timeout_s=30):
+        if isinstance(result, (TaskError, TaskTimeout)):
+            ...
+
+``fn`` must be a picklable top-level function of one argument (a task). Local processes are
+started with the ``forkserver`` context where the platform has it (``spawn`` elsewhere): no
+fork of a parent that holds threads or a Ray connection. Ctrl-C (KeyboardInterrupt in the
+caller) or closing the iterator early kills every running task and leaves no process behind.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import time
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from multiprocessing.connection import wait as wait_ready
+from typing import Any
+
+__all__ = ["TaskError", "TaskTimeout", "run_tasks"]
+
+
+@dataclass(frozen=True)
+class TaskError:
+    """A task raised (or its process died): what would have been printed.
+
+    Attributes:
+        type: exception class name (``"ProcessDied"`` when the process exited without a result).
+        message: ``str(exception)``.
+        traceback: the formatted traceback text of the worker.
+    """
+
+    type: str
+    message: str
+    traceback: str = ""
+
+    def __str__(self) -> str:
+        return f"{self.type}: {self.message}"
+
+
+@dataclass(frozen=True)
+class TaskTimeout:
+    """A task ran past ``timeout_s`` seconds and was killed from outside."""
+
+    timeout_s: float
+
+    def __str__(self) -> str:
+        return f"timed out after {self.timeout_s:g} s"
+
+
+def _error_of(exc: BaseException) -> TaskError:
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    return TaskError(type(exc).__name__, str(exc), text)
+
+
+def _guarded(fn: Callable[[Any], Any], task: Any) -> Any:
+    """Run ``fn(task)``; an exception becomes a :class:`TaskError` (a value, not a crash)."""
+    try:
+        return fn(task)
+    except Exception as exc:  # noqa: BLE001 - every failure of a task is reported, none kills the run
+        return _error_of(exc)
+
+
+def _child(fn: Callable[[Any], Any], task: Any, conn: Any) -> None:
+    # The parent owns Ctrl-C: it kills the children, so they must not die half-way on their own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    result = _guarded(fn, task)
+    try:
+        conn.send(result)
+    except Exception as exc:  # noqa: BLE001 - an unpicklable result is the task's error
+        conn.send(_error_of(exc))
+    conn.close()
+
+
+def _context() -> mp.context.BaseContext:
+    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+    return mp.get_context(method)
+
+
+def _kill(proc: mp.process.BaseProcess) -> None:
+    if proc.is_alive():
+        proc.kill()
+    proc.join()
+
+
+def _run_local(
+    fn: Callable[[Any], Any], tasks: Sequence, workers: int, timeout_s: float | None
+) -> Iterator[tuple[int, Any]]:
+    ctx = _context()
+    if ctx.get_start_method() == "forkserver" and fn.__module__ != "__main__":
+        # Children fork from a server that already imported fn's module (numpy, numba, ...);
+        # ignored when the server is already running.
+        ctx.set_forkserver_preload([fn.__module__])
+    pending = list(range(len(tasks)))[::-1]  # pop() takes the lowest index first
+    running: dict[Any, tuple[int, mp.process.BaseProcess, float]] = {}  # conn -> (i, proc, t0)
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                i = pending.pop()
+                recv, send = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_child, args=(fn, tasks[i], send), daemon=True)
+                proc.start()
+                send.close()  # the child holds the only writer: EOF when it dies
+                running[recv] = (i, proc, time.monotonic())
+            wait_s = None
+            if timeout_s is not None:
+                first_deadline = min(t0 for _, _, t0 in running.values()) + timeout_s
+                wait_s = max(0.0, first_deadline - time.monotonic())
+            ready = wait_ready(list(running), timeout=wait_s)
+            for conn in ready:
+                i, proc, _ = running.pop(conn)
+                try:
+                    result = conn.recv()
+                except (EOFError, OSError):
+                    proc.join()
+                    result = TaskError(
+                        "ProcessDied", f"task {i}: worker exited with code {proc.exitcode}"
+                    )
+                conn.close()
+                _kill(proc)
+                yield i, result
+            if timeout_s is not None:
+                now = time.monotonic()
+                for conn, (i, proc, t0) in list(running.items()):
+                    if now - t0 >= timeout_s:
+                        del running[conn]
+                        _kill(proc)
+                        conn.close()
+                        yield i, TaskTimeout(timeout_s)
+    finally:  # Ctrl-C, an error in the caller, or the caller closed the iterator
+        for conn, (_, proc, _) in running.items():
+            _kill(proc)
+            conn.close()
+
+
+def _run_ray(
+    fn: Callable[[Any], Any],
+    tasks: Sequence,
+    workers: int | None,
+    timeout_s: float | None,
+    address: str | None,
+) -> Iterator[tuple[int, Any]]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise RuntimeError("the Ray backend needs ray: pip install 'gcm-env[rl]'") from exc
+    started = False
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        started = True
+    remote = ray.remote(max_retries=0)(_guarded)
+    if workers is None:
+        workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+    pending = list(range(len(tasks)))[::-1]
+    running: dict[Any, tuple[int, float]] = {}  # ObjectRef -> (i, t0)
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                i = pending.pop()
+                running[remote.remote(fn, tasks[i])] = (i, time.monotonic())
+            wait_s = None
+            if timeout_s is not None:
+                first_deadline = min(t0 for _, t0 in running.values()) + timeout_s
+                wait_s = max(0.0, first_deadline - time.monotonic())
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=wait_s)
+            for ref in ready:
+                i, _ = running.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001 - a dead worker is the task's error
+                    result = _error_of(exc)
+                yield i, result
+            if timeout_s is not None:
+                now = time.monotonic()
+                for ref, (i, t0) in list(running.items()):
+                    if now - t0 >= timeout_s:
+                        del running[ref]
+                        ray.cancel(ref, force=True)  # kills the worker process
+                        yield i, TaskTimeout(timeout_s)
+    finally:
+        for ref in running:
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
+
+
+def run_tasks(
+    fn: Callable[[Any], Any],
+    tasks: Sequence,
+    *,
+    workers: int | None = None,
+    ray: str | bool | None = None,
+    timeout_s: float | None = None,
+) -> Iterator[tuple[int, Any]]:
+    """Run ``fn(task)`` for every task in parallel; yield ``(task_index, result)`` as they end.
+
+    Args:
+        fn: a picklable top-level function of one task.
+        tasks: the tasks (each picklable).
+        workers: tasks running at once; ``None``: ``os.cpu_count()`` locally, the cluster's CPUs
+            with Ray.
+        ray: ``None``/``False``: local processes; ``True`` or ``""``: ``ray.init()`` (an
+            already initialised Ray is used as it is); ``"ADDRESS"``:
+            ``ray.init(address=ADDRESS)``.
+        timeout_s: wall-clock seconds a task may run before it is killed; ``None``: no limit.
+
+    Yields:
+        ``(index into tasks, result)``; the result is ``fn``'s return value, a
+        :class:`TaskError` when the task raised or its process died, or a :class:`TaskTimeout`.
+
+    Raises:
+        ValueError: ``workers`` < 1 or ``timeout_s`` <= 0.
+    """
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if timeout_s is not None and not timeout_s > 0:
+        raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
+    if ray is None or ray is False:
+        return _run_local(fn, tasks, workers or os.cpu_count() or 1, timeout_s)
+    address = None if ray is True or ray == "" else str(ray)
+    return _run_ray(fn, tasks, workers, timeout_s, address)

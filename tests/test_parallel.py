@@ -1,0 +1,128 @@
+"""baselines.parallel: same results with 1 and 2 workers and with Ray; hangs and errors reported."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import pytest
+
+from baselines.parallel import TaskError, TaskTimeout, run_tasks
+
+
+def seeded_sum(seed: int) -> float:
+    """A deterministic task: the result depends only on the seed."""
+    return float(np.random.default_rng(seed).standard_normal(1000).sum())
+
+
+def sleepy(seconds: float) -> str:
+    time.sleep(seconds)
+    return f"slept {seconds}"
+
+
+def fails_on_odd(i: int) -> int:
+    if i % 2:
+        raise ValueError(f"odd task {i}")
+    return i
+
+
+def own_pid(_: int) -> int:
+    return os.getpid()
+
+
+def dies(_: int) -> None:
+    os._exit(7)
+
+
+def collect(*args, **kwargs) -> dict:
+    return dict(run_tasks(*args, **kwargs))
+
+
+TASKS = list(range(6))
+EXPECTED = {i: seeded_sum(i) for i in TASKS}
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_local_results_do_not_depend_on_workers(workers):
+    assert collect(seeded_sum, TASKS, workers=workers) == EXPECTED
+
+
+def test_each_task_in_its_own_process():
+    pids = collect(own_pid, [0, 1, 2], workers=2)
+    assert len(set(pids.values())) == 3 and os.getpid() not in pids.values()
+
+
+def test_hanging_task_is_killed_and_the_others_finish():
+    t0 = time.monotonic()
+    out = collect(sleepy, [60.0, 0.0, 0.0], workers=2, timeout_s=2.0)
+    assert out[0] == TaskTimeout(2.0)
+    assert out[1] == out[2] == "slept 0.0"
+    assert time.monotonic() - t0 < 50  # killed, not waited for (60 s): no speed assumption
+
+
+def test_exception_is_reported_not_raised():
+    out = collect(fails_on_odd, [0, 1, 2, 3], workers=2)
+    assert out[0] == 0 and out[2] == 2
+    for i in (1, 3):
+        assert isinstance(out[i], TaskError)
+        assert out[i].type == "ValueError" and out[i].message == f"odd task {i}"
+        assert "fails_on_odd" in out[i].traceback
+
+
+def test_dead_process_is_an_error():
+    out = collect(dies, [0], workers=1)
+    assert isinstance(out[0], TaskError) and "code 7" in out[0].message
+
+
+def pid_then_sleep(task: tuple[str, float]) -> None:
+    path, seconds = task
+    with open(path, "w") as f:
+        f.write(str(os.getpid()))
+    time.sleep(seconds)
+
+
+def test_closing_the_iterator_kills_running_tasks(tmp_path):
+    files = [str(tmp_path / f"{i}.pid") for i in range(3)]
+    it = run_tasks(pid_then_sleep, [(files[0], 0.0), (files[1], 60.0), (files[2], 60.0)], workers=3)
+    assert next(it)[0] == 0
+    for _ in range(600):  # the sleepers have started (bounded poll, not a speed assumption)
+        if all(os.path.exists(f) and open(f).read() for f in files[1:]):
+            break
+        time.sleep(0.1)
+    pids = [int(open(f).read()) for f in files[1:]]
+    it.close()  # what Ctrl-C in the caller does too (the generator's finally)
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="workers"):
+        run_tasks(seeded_sum, TASKS, workers=0)
+    with pytest.raises(ValueError, match="timeout_s"):
+        run_tasks(seeded_sum, TASKS, timeout_s=0)
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray")
+    # Ray's workers import this test module by name: give them its folder.
+    here = os.path.dirname(os.path.abspath(__file__))
+    path = os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"PYTHONPATH": path}},
+    )
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_same_results_errors_and_timeouts(local_ray):
+    assert collect(seeded_sum, TASKS, ray=True) == EXPECTED
+    out = collect(fails_on_odd, [0, 1], ray=True)
+    assert out[0] == 0 and isinstance(out[1], TaskError) and out[1].type == "ValueError"
+    out = collect(sleepy, [60.0, 0.0], ray=True, workers=2, timeout_s=5.0)
+    assert out[0] == TaskTimeout(5.0) and out[1] == "slept 0.0"
