@@ -7,8 +7,14 @@ defaults; every one is a field of :class:`~gcm_env.scenario.GCMParams`.
 One compiled kernel computes the weights for a batch of configurations with a bounding-box cull:
 an obstacle whose bounding box is farther than ``d_M`` from a robot leaves ``alpha_e`` saturated,
 and one farther than ``d_o_max`` from a link leaves ``gamma_b`` saturated, so exact distances are
-computed only where they change a weight. ``lambda2`` and the Fiedler vector come from a batched
-``numpy.linalg.eigh``.
+computed only where they change a weight. ``lambda2`` and the Fiedler vector come from a
+compiled cyclic Jacobi solver for fleets up to ``_JACOBI_MAX_N`` (12) robots and from a batched
+``numpy.linalg.eigh`` (LAPACK) above.
+
+Gains count once: ``alpha_i = k_alpha * k_alpha_e * prod(unit robot-robot ramps) * prod(unit
+robot-obstacle ramps)``, so a saturated factor contributes 1 and far obstacles change nothing
+(with ``k_alpha_e = 0.9`` a robot far from every obstacle has ``alpha_i = 0.9``, not ``0.9^K``).
+The reported per-requirement weights keep their gains (``alpha_e`` in ``[0, k_alpha_e]``).
 """
 
 from __future__ import annotations
@@ -165,15 +171,16 @@ def _weights(
     be_ = np.empty((n, n))
     for b in range(n_b):
         p = P[b]
-        for i in range(n):
-            alpha[b, i] = 1.0
+        for i in range(n):  # each gain once; every factor below is a unit ramp (spec section 2)
+            alpha[b, i] = prm[K_AR] * prm[K_AE]
         for i in range(n):
             for j in range(i + 1, n):
-                ar, ga, be, _, _, _, _, _ = _pair_terms(
+                ar, ga, be, _, _, _, rxy, rz = _pair_terms(
                     prm, p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
                 )
-                alpha[b, i] *= ar
-                alpha[b, j] *= ar
+                unit = 1.0 - (1.0 - rxy) * (1.0 - rz)
+                alpha[b, i] *= unit
+                alpha[b, j] *= unit
                 ga_[i, j] = ga
                 be_[i, j] = be
                 if store:
@@ -182,15 +189,15 @@ def _weights(
                     w_be[b, i, j] = w_be[b, j, i] = be
         for i in range(n):
             for k in range(n_k):
-                ae = prm[K_AE]
+                ae = 1.0  # a saturated factor contributes 1 (the gain is already in alpha)
                 if _point_gap(lo[k], hi[k], p[i]) < prm[DMM]:
                     d, _, _, _ = point_closest(
                         kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
                     )
-                    ae = _rise(d, prm[DM], prm[DMM], prm[K_AE])
-                alpha[b, i] *= ae
+                    ae = _rise(d, prm[DM], prm[DMM], 1.0)
+                    alpha[b, i] *= ae
                 if store:
-                    w_ae[b, i, k] = ae
+                    w_ae[b, i, k] = ae * prm[K_AE]
         ok[b] = True
         inb[b] = True
         for i in range(n):
@@ -220,6 +227,44 @@ def _weights(
 
 
 @njit(cache=True)
+def _violations(P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, obstacle, robot, outside):
+    """Per-robot hard-requirement violations of configurations P (B, N, 3), into (B, N) bools.
+
+    The zeros of the ramps that make alpha_i zero in _weights, tested with the same _rise
+    (x <= a gives 0): an obstacle within d_m (alpha_e), another robot inside the alpha cylinder,
+    dxy <= dxy_min and |dz| <= dz_min (alpha_r), and a position outside [b_lo, b_hi].
+    """
+    n_b, n = P.shape[0], P.shape[1]
+    for b in range(n_b):
+        p = P[b]
+        for i in range(n):
+            robot[b, i] = False
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx, dy = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1]
+                rxy = _rise(math.sqrt(dx * dx + dy * dy), prm[DXY_MIN], prm[DXY_MAX], 1.0)
+                rz = _rise(abs(p[i, 2] - p[j, 2]), prm[DZ_MIN], prm[DZ_MAX], 1.0)
+                if rxy <= 0.0 and rz <= 0.0:
+                    robot[b, i] = True
+                    robot[b, j] = True
+            hit = False
+            for k in range(kind.shape[0]):
+                if _point_gap(lo[k], hi[k], p[i]) < prm[DMM]:
+                    d = point_closest(
+                        kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
+                    )[0]
+                    if _rise(d, prm[DM], prm[DMM], 1.0) <= 0.0:
+                        hit = True
+                        break
+            obstacle[b, i] = hit
+            out = False
+            for c in range(3):
+                if p[i, c] < b_lo[c] or p[i, c] > b_hi[c]:
+                    out = True
+            outside[b, i] = out
+
+
+@njit(cache=True)
 def _gradient(P, V, prm, kind, center, ext, rot, lo, hi, G):
     """G[b, k] = d lambda2 / d p_k by Hellmann-Feynman, V (B, N) the unit Fiedler vectors."""
     n_b, n = P.shape[0], P.shape[1]
@@ -235,7 +280,7 @@ def _gradient(P, V, prm, kind, center, ext, rot, lo, hi, G):
         p = P[b]
         v = V[b]
         for i in range(n):
-            alpha[i] = 1.0
+            alpha[i] = prm[K_AR] * prm[K_AE]  # each gain once, as in _weights
             dalpha_self[i, :] = 0.0
         # 1. robot-robot factors and their derivatives (stored as sums of f'/f)
         for i in range(n):
@@ -243,8 +288,8 @@ def _gradient(P, V, prm, kind, center, ext, rot, lo, hi, G):
                 dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
                 ar, ga, be, d, dxy, adz, rxy, rz = _pair_terms(prm, dx, dy, dz)
                 ar_[i, j] = ar_[j, i] = ar
-                alpha[i] *= ar
-                alpha[j] *= ar
+                alpha[i] *= ar / prm[K_AR]
+                alpha[j] *= ar / prm[K_AR]
                 gxy = _drise(dxy, prm[DXY_MIN], prm[DXY_MAX], 1.0) * (1.0 - rz) * prm[K_AR]
                 gz = _drise(adz, prm[DZ_MIN], prm[DZ_MAX], 1.0) * (1.0 - rxy) * prm[K_AR]
                 g0 = gxy * dx / dxy if gxy != 0.0 else 0.0
@@ -287,13 +332,12 @@ def _gradient(P, V, prm, kind, center, ext, rot, lo, hi, G):
         for i in range(n):
             for k in range(n_k):
                 if _point_gap(lo[k], hi[k], p[i]) >= prm[DMM]:
-                    alpha[i] *= prm[K_AE]
-                    continue
+                    continue  # saturated: contributes 1
                 d, ox, oy, oz = point_closest(
                     kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
                 )
                 ae = _rise(d, prm[DM], prm[DMM], prm[K_AE])
-                alpha[i] *= ae
+                alpha[i] *= ae / prm[K_AE]
                 dae = _drise(d, prm[DM], prm[DMM], prm[K_AE])
                 if dae != 0.0:
                     dalpha_self[i, 0] += dae / ae * (p[i, 0] - ox) / d
@@ -555,6 +599,20 @@ class GCMModel:
     def is_valid(self, q: np.ndarray) -> np.ndarray:
         """In bounds, no hard requirement violated and lambda2 >= lambda2_min; bool (...)."""
         return self.cost_and_validity(q)[1]
+
+    def violations(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Which robots break which hard requirement, each (..., N) bool: ``(obstacle, robot,
+        out_of_bounds)``: within ``d_m`` of an obstacle, inside another robot's alpha cylinder
+        (``dxy <= dxy_min`` and ``|dz| <= dz_min``), outside the bounds. The one definition the
+        world and the task reuse (a robot is flagged exactly where its alpha_i is zero)."""
+        p, batch = self._positions(q)
+        shape = p.shape[:2]
+        obstacle = np.empty(shape, dtype=np.bool_)
+        robot = np.empty(shape, dtype=np.bool_)
+        outside = np.empty(shape, dtype=np.bool_)
+        _violations(p, self._prm, *self._packed, *self._box, obstacle, robot, outside)
+        full = batch + shape[1:]
+        return obstacle.reshape(full), robot.reshape(full), outside.reshape(full)
 
     def gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """lambda2 (...,) and its analytic gradient d lambda2 / d p_k (..., N, 3).

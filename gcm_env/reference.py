@@ -30,7 +30,8 @@ def reference_adjacency(q: np.ndarray, params: GCMParams, field: ObstacleField) 
     if k:
         d_obs = field.point_distances_fcl(p)
         alpha_e = rise(d_obs, pr.d_m, pr.d_M, pr.k_alpha_e)
-    alpha = alpha_e.prod(axis=1)
+    # Each gain once: alpha_i = k_alpha k_alpha_e prod(unit ramps), so a saturated factor is 1.
+    alpha = pr.k_alpha * pr.k_alpha_e * (alpha_e / pr.k_alpha_e).prod(axis=1)
     for i in range(n):
         for j in range(n):
             if i == j:
@@ -43,7 +44,7 @@ def reference_adjacency(q: np.ndarray, params: GCMParams, field: ObstacleField) 
                 - (1 - rise(dxy, pr.dxy_min, pr.dxy_max, 1))
                 * (1 - rise(dz, pr.dz_min, pr.dz_max, 1))
             )
-            alpha[i] *= w["alpha_r"][i, j]
+            alpha[i] *= w["alpha_r"][i, j] / pr.k_alpha
             w["gamma_a"][i, j] = fall(d, pr.d_1, pr.D, pr.k_gamma_a)
             w["beta"][i, j] = pr.k_beta * np.exp(-((d - pr.d_0) ** 2) / (2 * pr.sigma**2))
             d_o = field.segment_distances_fcl(p[i], p[j]).min() if k else np.inf

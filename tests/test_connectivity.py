@@ -256,3 +256,73 @@ def test_large_fleet_takes_the_lapack_path():
     lap = np.diag(ev.adjacency.sum(1)) - ev.adjacency
     np.testing.assert_allclose(ev.lambda2, max(np.linalg.eigvalsh(lap)[1], 0), atol=1e-9)
     np.testing.assert_allclose(FREE.cost(q), ev.cost)
+
+
+# ----------------------------------------------------------------------------- gains (issue 9)
+
+GAINS = GCMParams(k_alpha=0.8, k_alpha_e=0.9, k_gamma_a=0.95, k_gamma_b=0.85, k_beta=0.9)
+
+
+def far_obstacles(n: int = 8) -> list:
+    return [Sphere([50.0 + 3 * i, 50.0, 50.0], 0.5) for i in range(n)]
+
+
+def test_each_gain_counts_once_with_far_obstacles():
+    params = GCMParams(k_alpha_e=0.9)
+    q = tetrahedron()
+    for n_obs in (0, 1, 8):
+        model = GCMModel(params, ObstacleField(far_obstacles(n_obs)))
+        ev = model.evaluate(q, need_weights=True)
+        ref = reference_adjacency(q, params, ObstacleField(far_obstacles(n_obs)))
+        np.testing.assert_allclose(ref["alpha"], 0.9, err_msg=f"{n_obs} obstacles")
+        # every A_ij = alpha_i alpha_j = 0.81, so lambda2 = 4 * 0.81 for the tetrahedron
+        np.testing.assert_allclose(ev.lambda2, 4 * 0.81, rtol=1e-9)
+        np.testing.assert_allclose(ev.adjacency[~np.eye(4, dtype=bool)], 0.81, rtol=1e-9)
+
+
+def test_a_near_obstacle_scales_alpha_by_its_unit_ramp():
+    # robot 0 at d = (d_m + d_M)/2 from a sphere: its unit ramp is 0.5, alpha_0 = k * 0.5
+    params = GCMParams(k_alpha_e=0.9)
+    q = tetrahedron()
+    d = (params.d_m + params.d_M) / 2
+    ball = Sphere(q[0] + np.array([0.0, 0.0, -(0.1 + d)]), 0.1)
+    field = ObstacleField([ball, *far_obstacles(5)])
+    ref = reference_adjacency(q, params, field)
+    np.testing.assert_allclose(ref["alpha"][0], 0.9 * 0.5, rtol=1e-9)
+    ev = GCMModel(params, field).evaluate(q, need_weights=True)
+    np.testing.assert_allclose(ev.weights["alpha_e"][0, 0], 0.9 * 0.5, rtol=1e-9)
+    np.testing.assert_allclose(ev.weights["alpha_e"][0, 1:], 0.9)
+
+
+def test_compiled_model_equals_the_reference_with_gains():
+    rng = np.random.default_rng(12)
+    field = ObstacleField(random_obstacles(rng, n=8))
+    model = GCMModel(GAINS, field)
+    for _ in range(20):
+        q = tetrahedron(offset=rng.uniform(0, 3, 3)) + rng.normal(0, 0.3, (4, 3))
+        ev = model.evaluate(q, need_weights=True)
+        ref = reference_adjacency(q, GAINS, field)
+        np.testing.assert_allclose(ev.adjacency, ref["adjacency"], atol=3e-3)
+        np.testing.assert_allclose(ev.lambda2, ref["lambda2"], atol=5e-3)
+
+
+def test_gradient_with_gains_matches_finite_differences():
+    obstacles = [Box([1.0, 1.0, 1.0], [0.6, 0.3, 2.0], 0.4), Sphere([1.0, 2.4, 1.6], 0.3)]
+    model = GCMModel(GAINS, ObstacleField(obstacles))
+    rng = np.random.default_rng(5)
+    base = np.array([[0.0, 0, 1], [2.0, 0, 1.2], [0.2, 2.0, 0.9], [2.2, 2.1, 1.5]])
+    tested = 0
+    for _ in range(200):
+        q = base + rng.normal(0, 0.3, base.shape)
+        lam, grad = model.gradient(q)
+        vals = np.linalg.eigvalsh(
+            np.diag(model.evaluate(q).adjacency.sum(1)) - model.evaluate(q).adjacency
+        )
+        if lam < 1e-3 or vals[2] - vals[1] < 1e-3:
+            continue
+        fd = _finite_difference(model, q)
+        np.testing.assert_allclose(grad, fd, atol=1e-5 * (1 + np.abs(fd).max()))
+        tested += 1
+        if tested >= 10:
+            break
+    assert tested >= 10
