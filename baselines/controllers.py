@@ -1,0 +1,128 @@
+"""Hand-written fleet controllers: ``go-to-goal`` and ``gradient`` (connectivity maintenance).
+
+Both follow the policy protocol of :mod:`baselines.evaluate` (the planner expert's shape):
+``policy.reset(env, seed)`` right after ``env.reset(seed=seed)``, then ``policy.act(obs)`` each
+step. They read the fleet's true state from ``env.unwrapped.sim`` (privileged, like the
+expert), so they work for any scenario, fleet size and dynamics the env supports.
+
+* :class:`GoToGoal`: every robot flies straight at its goal position, speed
+  ``min(v_max, gain * distance)``; it ignores obstacles and connectivity (the lower bound).
+* :class:`GradientAscent`: the classic connectivity-maintenance controller (Sabattini et al.,
+  "Distributed control of multirobot systems with global connectivity maintenance", IEEE T-RO
+  2013; Solana et al. 2017 use the same gradient inside the planner): goal seeking plus ascent
+  of ``lambda2`` along the model's analytic gradient ``GCMModel.gradient``::
+
+      v_i = min(v_max, gain |g_i - p_i|) (g_i - p_i) / |g_i - p_i|
+            + k_lambda (c(lambda2) / c_max) dlambda2/dp_i
+
+  The weight ``c(lambda2) / c_max`` (the GCM cost, 1 below ``lambda2_min``) makes the ascent
+  dominate as connectivity falls, as the potential-based controllers do. Because the GCM
+  weights include line of sight and the obstacle and inter-robot keep-outs, the ascent also
+  pushes robots away from obstacles and from each other. Departure from the paper: none; the
+  controller is not part of it.
+
+The velocity command ``v_i`` (m/s) becomes the action of the env's dynamics: ``v / v_max``
+(norm capped at 1) for ``kinematic3d`` (4 values per robot) and planar holonomic robots (3),
+forward speed and a heading-correcting yaw rate for planar differential drive (2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gcm_env.connectivity import GCMModel
+
+__all__ = ["CONTROLLERS", "GoToGoal", "GradientAscent", "velocity_to_action"]
+
+
+def velocity_to_action(sim: Any, v: np.ndarray) -> np.ndarray:
+    """The env action (N * action_dim,) float32 that commands velocities ``v`` (N, 3), m/s."""
+    v_max = float(sim.dynamics.v_max)
+    n, a_dim = sim.n_robots, sim.action_dim
+    u = v / v_max
+    norm = np.linalg.norm(u, axis=-1, keepdims=True)
+    u = u / np.maximum(norm, 1.0)  # the dynamics cap the norm at v_max too
+    act = np.zeros((n, a_dim))
+    if a_dim == 4:  # kinematic3d: vx, vy, vz, yaw_rate
+        act[:, :3] = u
+    elif a_dim == 3:  # planar holonomic: vx, vy, yaw_rate
+        act[:, :2] = u[:, :2]
+    elif a_dim == 2:  # planar diff drive: forward speed along the yaw, yaw rate to the heading
+        yaw = sim.state.q[:, 3]
+        heading = np.arctan2(u[:, 1], u[:, 0])
+        err = np.angle(np.exp(1j * (heading - yaw)))
+        speed = np.linalg.norm(u[:, :2], axis=-1)
+        act[:, 0] = speed * np.maximum(np.cos(err), 0.0)
+        act[:, 1] = np.clip(2.0 * err, -1.0, 1.0)
+    else:
+        raise ValueError(f"no velocity mapping for action_dim {a_dim}")
+    return np.clip(act, -1.0, 1.0).astype(np.float32).reshape(-1)
+
+
+def _goal_velocity(q: np.ndarray, goal: np.ndarray, gain: float, v_max: float) -> np.ndarray:
+    """Straight-line velocity (N, 3) toward each goal, speed ``min(v_max, gain * distance)``."""
+    delta = goal[:, :3] - q[:, :3]
+    dist = np.linalg.norm(delta, axis=-1, keepdims=True)
+    speed = np.minimum(v_max, gain * dist)
+    return delta / np.maximum(dist, 1e-9) * speed
+
+
+@dataclass
+class GoToGoal:
+    """Every robot heads straight for its goal, ignoring obstacles and connectivity.
+
+    Args:
+        gain: proportional gain near the goal, 1/s (speed ``min(v_max, gain * distance)``).
+    """
+
+    gain: float = 1.5
+    name: str = "go-to-goal"
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Attach to the env just reset (``seed`` unused: the controller is deterministic)."""
+        self._sim = env.unwrapped.sim
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        sim = self._sim
+        v = _goal_velocity(sim.state.q, sim.scenario.goal, self.gain, float(sim.dynamics.v_max))
+        return velocity_to_action(sim, v)
+
+
+@dataclass
+class GradientAscent:
+    """Goal seeking plus ascent of ``lambda2`` (the connectivity-maintenance controller).
+
+    Args:
+        gain: goal gain, 1/s, as in :class:`GoToGoal`.
+        k_lambda: ascent gain, m/s per unit of ``dlambda2/dp`` (per metre).
+    """
+
+    gain: float = 1.5
+    k_lambda: float = 1.0
+    name: str = "gradient"
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Attach to the env just reset and build the GCM model of its (current) scenario."""
+        self._sim = env.unwrapped.sim
+        self._model = GCMModel.from_scenario(self._sim.scenario)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        sim = self._sim
+        q = sim.state.q
+        prm = self._model.params
+        v_max = float(sim.dynamics.v_max)
+        lam, grad = self._model.gradient(q)
+        lam = float(lam)
+        weight = 1.0 if lam < prm.lambda2_min else np.exp(prm.xi * (prm.lambda2_min - lam))
+        v = _goal_velocity(q, sim.scenario.goal, self.gain, v_max)
+        v = v + self.k_lambda * weight * np.nan_to_num(grad)
+        if sim.planar:
+            v[:, 2] = 0.0
+        return velocity_to_action(sim, v)
+
+
+#: The controllers ``gcm evaluate`` knows by name.
+CONTROLLERS = {"go-to-goal": GoToGoal, "gradient": GradientAscent}

@@ -1,0 +1,264 @@
+"""One evaluation protocol for every fleet policy: planner expert, controllers, learned policies.
+
+A *policy* is any object with ``reset(env, seed)`` (called right after
+``env.reset(seed=seed)``; a privileged policy may read ``env.unwrapped``) and
+``act(obs) -> action``. :func:`make_policy` builds one from a name (``expert``, ``go-to-goal``,
+``gradient``) or from the path of a policy saved by ``train/`` (:class:`SavedPolicy`).
+
+:func:`evaluate` runs one episode per seed, each reset with that seed, and returns the rows and
+the summary of the ``gcm evaluate`` contract (``shared/spec/interfaces.md``). ``compute_s`` is
+the policy's own compute in the episode: ``reset`` (planning, for the expert) plus every
+``act``, not the simulation.
+
+Seeds: :data:`EVAL_SEEDS` (held out) and :data:`VALIDATION_SEEDS` (the training scripts'
+end-of-training check) lie above :data:`TRAIN_SEED_LIMIT`; every training env, demonstration
+and policy seed is below it (``check_training_seeds``), so training never sees an evaluation
+episode.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+import gcm_env  # noqa: F401  (registers the gcm_env/ ids)
+
+__all__ = [
+    "EVAL_SEEDS",
+    "TRAIN_SEED_LIMIT",
+    "VALIDATION_SEEDS",
+    "Policy",
+    "SavedPolicy",
+    "check_training_seeds",
+    "evaluate",
+    "make_policy",
+    "run_episode",
+    "summarise",
+    "wilson_interval",
+]
+
+#: Every seed a training script, a demonstration dataset or a training env uses is below this.
+TRAIN_SEED_LIMIT = 1_000_000
+#: The held-out seeds of the results, 100 per env (``--seeds 2000000-2000099``).
+EVAL_SEEDS: range = range(2_000_000, 2_000_100)
+#: Seeds of the evaluation at the end of each training run (never the held-out ones).
+VALIDATION_SEEDS: range = range(1_500_000, 1_500_020)
+
+#: Termination causes that are not violations ("" is the time limit).
+_NOT_VIOLATIONS = ("success", "")
+
+
+class Policy(Protocol):
+    """What :func:`evaluate` drives (the planner expert's shape)."""
+
+    def reset(self, env: gym.Env, seed: int | None) -> None: ...
+
+    def act(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+def check_training_seeds(seeds: Iterable[int], what: str) -> None:
+    """Raise ``ValueError`` if any of ``seeds`` is not a training seed (0 <= s < limit)."""
+    bad = [int(s) for s in seeds if not 0 <= int(s) < TRAIN_SEED_LIMIT]
+    if bad:
+        raise ValueError(
+            f"{what}: seed {bad[0]} is not a training seed (training uses 0 to "
+            f"{TRAIN_SEED_LIMIT - 1}; evaluation seeds start at {TRAIN_SEED_LIMIT})"
+        )
+
+
+# ----------------------------------------------------------------------------- saved policies
+
+
+class SavedPolicy:
+    """A policy written by ``train/``: ``policy.pt`` (:mod:`baselines.policy_nets`).
+
+    Its ``meta`` holds ``view``: ``"central"`` (the network maps the env's flat observation
+    (obs_dim,) to the flat action) or ``"per_robot"`` (parameters shared across robots: the
+    network maps each robot's own observation (N, agent_obs_dim) to its action
+    (N, action_dim), for any N), plus ``method``, ``env_id`` and ``command`` (how it was
+    trained).
+
+    Args:
+        path: ``policy.pt`` or a folder holding it.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        import torch
+
+        from baselines.policy_nets import load_policy_file
+
+        p = Path(path)
+        if p.is_dir():
+            p = p / "policy.pt"
+        if not p.is_file():
+            raise ValueError(f"{path}: no saved policy (expected a policy.pt written by train/)")
+        self.net, self.meta = load_policy_file(p)
+        self.view = self.meta.get("view")
+        if self.view not in ("central", "per_robot"):
+            raise ValueError(f"{p}: meta view must be central or per_robot, got {self.view!r}")
+        self.path = p
+        self.name = self.meta.get("method", p.parent.name)
+        self._torch = torch
+        torch.set_num_threads(1)  # one small network: threads cost more than they give
+
+    def reset(self, env: gym.Env, seed: int | None = None) -> None:
+        self._sim = env.unwrapped.sim
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        if self.view == "per_robot":
+            sim = self._sim
+            obs = sim.task.observe_agents(sim.state)
+        x = self._torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        with self._torch.no_grad():
+            a = self.net(x[None])[0] if self.view == "central" else self.net(x)
+        return a.numpy().reshape(-1)
+
+
+def make_policy(spec: str | Policy) -> Policy:
+    """A policy from a name (``expert``, ``go-to-goal``, ``gradient``) or a saved policy path."""
+    if not isinstance(spec, str):
+        return spec
+    from baselines.controllers import CONTROLLERS
+
+    if spec in CONTROLLERS:
+        return CONTROLLERS[spec]()
+    if spec == "expert":
+        try:
+            from baselines.expert import ExpertPolicy
+        except ImportError as e:
+            raise ValueError(f"policy 'expert': the planner expert is not available ({e})") from e
+        return ExpertPolicy()
+    if Path(spec).exists():
+        return SavedPolicy(spec)
+    known = ", ".join(["expert", *CONTROLLERS])
+    raise ValueError(f"policy {spec!r}: not one of {known} and no such file or folder")
+
+
+# ----------------------------------------------------------------------------- the protocol
+
+
+def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
+    """One episode of ``policy`` from ``env.reset(seed=seed)``: the row of the contract.
+
+    Row keys: ``seed``, ``success``, ``cause`` (``""``: time limit), ``steps``, ``return``,
+    ``min_lambda2`` and ``mean_lambda2`` (over the reset state and every step),
+    ``low_lambda2_steps`` (steps with ``lambda2 < lambda2_min``), ``compute_s`` (policy
+    compute, s), ``time_to_goal_s`` (simulated s, None without success).
+    """
+    obs, info = env.reset(seed=int(seed))
+    sim = env.unwrapped.sim
+    lambda2_min = float(sim.scenario.gcm.lambda2_min)
+    dt = float(sim.dynamics.dt)
+    t0 = time.perf_counter()
+    policy.reset(env, int(seed))
+    compute = time.perf_counter() - t0
+    lambdas = [float(info["lambda2"])]
+    ret, steps, done = 0.0, 0, False
+    while not done:
+        t0 = time.perf_counter()
+        action = policy.act(obs)
+        compute += time.perf_counter() - t0
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(reward)
+        steps += 1
+        lambdas.append(float(info["lambda2"]))
+        done = terminated or truncated
+    lam = np.asarray(lambdas)
+    success = bool(info.get("is_success", False))
+    return {
+        "seed": int(seed),
+        "success": success,
+        "cause": str(info.get("termination_cause", "")),
+        "steps": steps,
+        "return": ret,
+        "min_lambda2": float(lam.min()),
+        "mean_lambda2": float(lam.mean()),
+        "low_lambda2_steps": int((lam[1:] < lambda2_min).sum()),
+        "compute_s": compute,
+        "time_to_goal_s": steps * dt if success else None,
+    }
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate (stays inside [0, 1] for 0 or n successes)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The summary of the contract from episode rows (plus the 95 % interval and the causes)."""
+    n = len(rows)
+    if n == 0:
+        raise ValueError("no episodes to summarise")
+    wins = sum(bool(r["success"]) for r in rows)
+    causes = Counter(r["cause"] or "time_limit" for r in rows)
+    violations = {c: k for c, k in causes.items() if c not in ("success", "time_limit")}
+    goal_times = [r["time_to_goal_s"] for r in rows if r["time_to_goal_s"] is not None]
+    lo, hi = wilson_interval(wins, n)
+    return {
+        "episodes": n,
+        "success_rate": wins / n,
+        "success_ci95": [lo, hi],
+        "violation_rate": sum(violations.values()) / n,
+        "violations_by_cause": dict(sorted(violations.items())),
+        "causes": dict(sorted(causes.items())),
+        "mean_lambda2": float(np.mean([r["mean_lambda2"] for r in rows])),
+        "min_lambda2": float(np.min([r["min_lambda2"] for r in rows])),
+        "mean_low_lambda2_steps": float(np.mean([r["low_lambda2_steps"] for r in rows])),
+        "mean_steps": float(np.mean([r["steps"] for r in rows])),
+        "mean_time_to_goal_s": float(np.mean(goal_times)) if goal_times else None,
+        "mean_return": float(np.mean([r["return"] for r in rows])),
+        "compute_s_per_episode": float(np.mean([r["compute_s"] for r in rows])),
+        # the median leaves out the one-off compilation of the first episode (numba, torch)
+        "compute_s_median": float(np.median([r["compute_s"] for r in rows])),
+    }
+
+
+def evaluate(
+    policy: str | Policy,
+    env_id: str,
+    seeds: Iterable[int],
+    env_kwargs: Mapping[str, Any] | None = None,
+    *,
+    on_episode: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Run ``policy`` for one episode per seed on ``gymnasium.make(env_id, **env_kwargs)``.
+
+    Returns:
+        ``{"policy", "env_id", "env_kwargs", "episodes": [row, ...], "summary": {...}}`` with
+        the rows of :func:`run_episode` and the summary of :func:`summarise`.
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("no seeds to evaluate")
+    pol = make_policy(policy)
+    try:
+        env = gym.make(env_id, **dict(env_kwargs or {}))
+    except (gym.error.Error, TypeError) as e:
+        raise ValueError(f"env {env_id!r} with {dict(env_kwargs or {})}: {e}") from None
+    rows = []
+    try:
+        for s in seeds:
+            rows.append(run_episode(env, pol, s))
+            if on_episode is not None:
+                on_episode(rows[-1])
+    finally:
+        env.close()
+    return {
+        "policy": policy if isinstance(policy, str) else getattr(pol, "name", type(pol).__name__),
+        "env_id": env_id,
+        "env_kwargs": dict(env_kwargs or {}),
+        "episodes": rows,
+        "summary": summarise(rows),
+    }

@@ -1,0 +1,147 @@
+"""``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.evaluate`).
+
+* ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
+  [--video OUT.mp4] [-q]``. POLICY is ``expert``, ``go-to-goal``, ``gradient`` or a policy saved
+  by ``train/`` (``models/NAME`` or its ``policy.pt``). ``--seeds`` takes ``A-B`` (inclusive),
+  a comma list, or both (``1,5,10-19``). ``--env-kwarg`` values are read as YAML
+  (``start_noise=0.1``, ``scenario=my.yaml``, ``task_config={terminate_on_low_lambda2: true}``).
+* Prints the summary; ``--json`` writes ``{"episodes": [...], "summary": {...}, ...}``
+  atomically; ``--video`` renders the first seed's episode (needs moviepy, the ``dev`` extra).
+  Exit 0 on success, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+import yaml
+
+from gcm_env.atomic import atomic_output, atomic_write_text, check_writable
+from gcm_env.cli import json_safe
+
+__all__ = ["add_evaluate_command", "cmd_evaluate", "parse_env_kwarg", "parse_seeds"]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"A-B"`` (inclusive), ``"1,2,3"`` or a mix; raises ``ArgumentTypeError`` naming the part."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        lo, sep, hi = part.partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if sep else a
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"seeds: {part!r} is not N or A-B") from None
+        if a < 0 or b < a:
+            raise argparse.ArgumentTypeError(f"seeds: {part!r} must be >= 0 with A <= B")
+        seeds.extend(range(a, b + 1))
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"seeds: {text!r} lists a seed twice")
+    return seeds
+
+
+def parse_env_kwarg(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` with the value read as YAML (numbers, booleans, mappings, strings)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"env-kwarg: expected KEY=VALUE, got {text!r}")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f"env-kwarg {key}: cannot read value {value!r}") from None
+
+
+def add_evaluate_command(sub: Any) -> None:
+    """Add ``evaluate`` to the subparsers action of the ``gcm`` parser."""
+    p = sub.add_parser("evaluate", help="run a policy on fixed seeds; success, lambda2, compute")
+    p.add_argument(
+        "policy",
+        metavar="POLICY",
+        help="expert, go-to-goal, gradient, or a policy saved by train/ (folder or policy.pt)",
+    )
+    p.add_argument("--env", required=True, metavar="ENV_ID", help="registered id, gcm_env/...")
+    p.add_argument(
+        "--env-kwarg",
+        type=parse_env_kwarg,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="argument of gymnasium.make (repeatable; value read as YAML)",
+    )
+    p.add_argument("--seeds", type=parse_seeds, required=True, metavar="A-B", help="episode seeds")
+    p.add_argument("--json", default=None, metavar="OUT", help="write rows and summary here")
+    p.add_argument("--video", default=None, metavar="OUT.mp4", help="render the first episode")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_evaluate)
+
+
+def _progress(total: int, quiet: bool):
+    """A tqdm bar on a terminal, else nothing (returns an update callable)."""
+    if quiet or not sys.stderr.isatty():
+        return lambda row: None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc="evaluate", unit="ep", file=sys.stderr)
+
+    def update(row: dict) -> None:
+        bar.update(1)
+        bar.set_postfix(success=row["success"], cause=row["cause"] or "time")
+
+    return update, bar.close
+
+
+def record_video(policy_spec: str, env_id: str, env_kwargs: dict, seed: int, out: str) -> None:
+    """Render one episode of the policy to ``out`` (mp4 through moviepy), atomically."""
+    import gymnasium as gym
+
+    from baselines.evaluate import make_policy
+
+    try:
+        from moviepy import ImageSequenceClip
+    except ImportError:
+        raise ValueError("--video needs moviepy (pip install moviepy, in the dev extra)") from None
+    env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+    policy = make_policy(policy_spec)
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env, seed)
+    frames, done = [env.render()], False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy.act(obs))
+        frames.append(env.render())
+        done = terminated or truncated
+    fps = env.metadata.get("render_fps", 10)
+    env.close()
+    with atomic_output(out) as tmp:
+        ImageSequenceClip(frames, fps=fps).write_videofile(str(tmp), logger=None)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from baselines.evaluate import evaluate
+
+    for path in (args.json, args.video):
+        if path is not None:
+            check_writable(path)
+    env_kwargs = dict(args.env_kwarg)
+    update, close = _progress(len(args.seeds), args.quiet)
+    try:
+        result = evaluate(args.policy, args.env, args.seeds, env_kwargs, on_episode=update)
+    finally:
+        close()
+    s = result["summary"]
+    lo, hi = s["success_ci95"]
+    print(
+        f"{args.policy} on {args.env}: success {s['success_rate']:.0%} "
+        f"(95% CI {lo:.0%}-{hi:.0%}), violations {s['violation_rate']:.0%} "
+        f"{s['violations_by_cause']}, lambda2 mean {s['mean_lambda2']:.3f} "
+        f"min {s['min_lambda2']:.3f}, steps {s['mean_steps']:.0f}, "
+        f"return {s['mean_return']:.1f}, compute {s['compute_s_per_episode']:.4f} s/episode"
+    )
+    if args.json is not None:
+        atomic_write_text(args.json, json.dumps(json_safe(result), indent=1) + "\n")
+    if args.video is not None:
+        record_video(args.policy, args.env, env_kwargs, args.seeds[0], args.video)
+    return 0

@@ -1,0 +1,69 @@
+"""The go-to-goal and gradient controllers: actions in range on every dynamics, the behaviour."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import gcm_env  # noqa: F401
+from baselines.controllers import CONTROLLERS, GoToGoal, GradientAscent
+from gcm_env.connectivity import GCMModel
+
+IDS = ["gcm_env/Academic-v0", "gcm_env/PlanarAcademic-v0", "gcm_env/PlanarAcademicDiffDrive-v0"]
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_actions_fit_the_action_space(env_id, name):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    policy = CONTROLLERS[name]()
+    policy.reset(env, 0)
+    for _ in range(5):
+        a = policy.act(obs)
+        assert env.action_space.contains(a)
+        obs, *_ = env.step(a)
+
+
+def test_go_to_goal_reaches_the_goal_in_open_space():
+    env = gym.make("gcm_env/Open-v0", start_noise=0.05)
+    policy = GoToGoal()
+    obs, info = env.reset(seed=3)
+    policy.reset(env, 3)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        done = terminated or truncated
+    assert info["termination_cause"] == "success"
+
+
+def test_gradient_term_raises_lambda2():
+    """One small step along the controller's connectivity term increases lambda2."""
+    env = gym.make("gcm_env/Open-v0")
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    model = GCMModel.from_scenario(sim.scenario)
+    q = sim.state.q.copy()
+    q[:, :3] += np.array([[-0.2, -0.2, 0], [-0.2, 0.2, 0], [0.2, -0.2, 0], [0.2, 0.2, 0]])
+    lam, grad = model.gradient(q)
+    assert np.linalg.norm(grad) > 0
+    q2 = q.copy()
+    q2[:, :3] += 0.01 * grad / np.linalg.norm(grad)
+    assert float(model.evaluate(q2).lambda2) > float(lam)
+
+
+def test_gradient_keeps_more_connectivity_than_go_to_goal():
+    """On Open the fleet's formation changes on the way: the ascent holds lambda2 higher."""
+    mins = {}
+    for policy in (GoToGoal(), GradientAscent()):
+        env = gym.make("gcm_env/Open-v0", start_noise=0.1)
+        obs, info = env.reset(seed=4)
+        policy.reset(env, 4)
+        lams, done = [info["lambda2"]], False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(policy.act(obs))
+            lams.append(info["lambda2"])
+            done = terminated or truncated
+        mins[policy.name] = min(lams)
+    assert mins["gradient"] > mins["go-to-goal"]
