@@ -66,6 +66,7 @@ from typing import Protocol
 import numpy as np
 
 from baselines.space import segment_configs, wrap_angle
+from baselines.validity import ValidityChecker
 
 __all__ = [
     "CostModel",
@@ -258,6 +259,24 @@ def resample_path(path: np.ndarray, max_step: float) -> np.ndarray:
     return res
 
 
+class _CheckerModel:
+    """A :class:`~baselines.validity.ValidityChecker` seen through the smoother's model API."""
+
+    def __init__(self, checker: ValidityChecker) -> None:
+        self.checker = checker
+        self.params = checker.model.params
+
+    def cost_and_validity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ev = self.checker.evaluate(q)
+        return ev.cost, ev.valid
+
+    def cost(self, q: np.ndarray) -> np.ndarray:
+        return self.checker.evaluate(q).cost
+
+    def is_valid(self, q: np.ndarray) -> np.ndarray:
+        return self.checker.evaluate(q).valid
+
+
 # --------------------------------------------------------------------------- forces
 
 
@@ -345,18 +364,34 @@ class NEBSmoother:
     """Modified NEB smoother of the paper (section VI), never making a path invalid.
 
     Args:
-        model: cost model with batched ``cost`` and ``is_valid`` over ``(B, N, 4)``; if it has
+        model: the planner's :class:`~baselines.validity.ValidityChecker` (its bounds, margin
+            included, and resolution are then the smoother's), or a cost model with batched
+            ``cost`` and ``is_valid`` over ``(B, N, 4)``; if it has
             ``cost_and_validity(q) -> (cost, valid)`` (``GCMModel``), that single call is used
             for the candidates.
-        params: NEB parameters (``NEBParams()`` are the paper's).
+        params: NEB parameters (the paper's values with the departures listed above;
+            ``NEBParams.paper()`` is the literal method).
+        objective: the planner's :class:`~baselines.cost.GCMObjective`; when given, its
+            ``motion_cost`` is the local-path cost of the ``local_path`` acceptance rule
+            (default: the trapezoidal cost integral, the same as ``edge_cost="integral"``).
 
     Example:
         >>> smoother = NEBSmoother(GCMModel.from_scenario(s))            # doctest: +SKIP
         >>> res = smoother.smooth(raw_path, 10, np.random.default_rng(0))  # doctest: +SKIP
     """
 
-    def __init__(self, model: CostModel, params: NEBParams | None = None) -> None:
-        self.model = model
+    def __init__(
+        self,
+        model: CostModel | ValidityChecker,
+        params: NEBParams | None = None,
+        *,
+        objective=None,
+    ) -> None:
+        # The planner's checker (its bounds and margin included) stands in for the model, so
+        # the smoother accepts exactly the configurations the planner accepts.
+        self.checker = model if isinstance(model, ValidityChecker) else None
+        self.model = _CheckerModel(model) if self.checker is not None else model
+        self.objective = objective
         self.params = params if params is not None else NEBParams()
 
     # -- model access ------------------------------------------------------------------
@@ -466,6 +501,11 @@ class NEBSmoother:
         finite = np.isfinite(c)
         ok = np.logical_and.reduceat(finite, starts)
         integ = np.add.reduceat(np.where(np.isfinite(trap), trap, 0.0), starts)
+        if self.objective is not None:  # the planner's edge cost, on the same configurations
+            cs = np.split(np.where(finite, c, 0.0), starts[1:])
+            integ = np.array(
+                [self.objective.motion_cost(q, ck) for q, ck in zip(chunks, cs, strict=True)]
+            )
         return ok, np.where(ok, integ, np.inf)
 
     # -- public ------------------------------------------------------------------------
@@ -510,6 +550,7 @@ class NEBSmoother:
         *,
         time_limit: float | None = None,
         callback: Callable[[int, NEBResult], None] | None = None,
+        stop: Callable[[], bool] | None = None,
     ) -> NEBResult:
         """Run ``n_iters`` NEB sweeps on ``path``.
 
@@ -519,6 +560,7 @@ class NEBSmoother:
             rng: source of the robot order of each sweep.
             time_limit: stop after the sweep that passes this wall time, s (``None``: no limit).
             callback: called as ``callback(iteration, result)`` after every sweep.
+            stop: polled after every sweep; returning True ends the smoothing (Ctrl-C).
 
         Returns:
             The smoothed path and statistics. Its endpoints equal the input's and every local
@@ -557,6 +599,8 @@ class NEBSmoother:
             if callback is not None:
                 callback(it + 1, res)
             if time_limit is not None and time.perf_counter() - t0 > time_limit:
+                break
+            if stop is not None and stop():
                 break
         res.time_s = time.perf_counter() - t0
         return res

@@ -1,20 +1,35 @@
-"""Wiring: a scenario -> space, checker, objective, sampler, planner; and one-call planning.
+"""Wiring and the one planning chain: scenario -> problem -> plan -> NEB -> shortcut -> trajectory.
 
-This is the only place in ``baselines`` that touches the core's ``GCMModel``; the planners get
-the pieces it builds. ``plan_once`` is the API of the benchmarks (``benchmarks/paper_tables.py``)
-and of ``gcm plan``.
+* :func:`build_problem`: the model, the planner's space (the bounds shrunk by a clearance
+  ``margin``), its validity checker and cost objective, for one scenario.
+* :func:`make_planner`, :func:`plan_once`, :func:`plan_result`: one raw path (the benchmarks'
+  and ``gcm bench``'s entry).
+* :func:`run_pipeline` with :class:`PipelineConfig`: the whole chain ``gcm plan`` and the expert
+  policy run. NEB and the shortcutter use the planner's own checker and objective, so every
+  stage accepts exactly what the planner accepts; one wall budget covers all stages.
+
+Endpoints closer than ``margin`` to a bound (an expert planning from the fleet's actual state)
+are moved straight inside the margin (:func:`into_margin`); the path keeps the original endpoint
+and its first (last) local path is that short move, checked against the scenario's own bounds.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from baselines.atrrt import ATRRT, ATRRTParams
 from baselines.cost import GCMObjective
+from baselines.neb import NEBParams, NEBSmoother
 from baselines.sampling import Sampler, make_sampler
-from baselines.space import FleetSpace
+from baselines.shortcut import ShortcutParams, Shortcutter
+from baselines.space import FleetSpace, wrap_angle
+from baselines.trajectory import Trajectory, TrajectoryLimits, blended_trajectory, time_parameterise
 from baselines.trrt import TRRT, PlannerStats, PlanResult, TRRTParams
 from baselines.validity import ValidityChecker
 from gcm_env.connectivity import GCMModel
@@ -26,30 +41,78 @@ SAMPLERS = ("gcm", "standard")
 
 @dataclass
 class Problem:
-    """Everything a planner needs for one scenario."""
+    """Everything a planner needs for one scenario.
+
+    ``space``, ``checker`` and ``objective`` are the planner's: their bounds are the scenario's
+    shrunk by ``margin`` on the free axes. ``bounds_checker`` checks the scenario's own bounds
+    (the model's hard requirements); it is the ``checker`` itself when ``margin`` is 0.
+    """
 
     scenario: Scenario
     model: GCMModel
     space: FleetSpace
     checker: ValidityChecker
     objective: GCMObjective
+    margin: float = 0.0
+    bounds_checker: ValidityChecker | None = None
+
+    def __post_init__(self) -> None:
+        if self.bounds_checker is None:
+            self.bounds_checker = self.checker
+
+
+def margin_space(scenario: Scenario, margin: float, yaw_weight: float = 0.1) -> FleetSpace:
+    """The scenario's fleet space with its bounds shrunk by ``margin`` m on the free axes.
+
+    Planar scenarios keep their z bounds (robots stay on their plane). Raises ``ValueError``
+    naming the margin when nothing is left of an axis.
+    """
+    if not (math.isfinite(margin) and margin >= 0):
+        raise ValueError(f"margin = {margin!r} must be finite and >= 0 m")
+    full = FleetSpace.from_scenario(scenario, yaw_weight=yaw_weight)
+    if margin == 0:
+        return full
+    shrink = np.full(3, float(margin))
+    if full.fixed_height is not None:
+        shrink[2] = 0.0
+    lo, hi = full.lo + shrink, full.hi - shrink
+    if not np.all(lo[: full.free_axes] < hi[: full.free_axes]):
+        raise ValueError(
+            f"margin = {margin} m leaves no room inside the bounds "
+            f"{full.lo.tolist()}..{full.hi.tolist()} of {scenario.name!r}"
+        )
+    return replace(full, lo=lo, hi=hi)
 
 
 def build_problem(
     scenario: Scenario | str,
     *,
+    margin: float = 0.05,
     resolution: float = 0.05,
     yaw_weight: float = 0.1,
     edge_cost: str = "integral",
 ) -> Problem:
-    """Build the model, space, checker and objective of a scenario (or a scenario name/path)."""
+    """Build the model, space, checker and objective of a scenario (or a scenario name/path).
+
+    Args:
+        scenario: a scenario, or its name or file path.
+        margin: clearance the planner keeps from every bound, m (x, y and z; x, y on a planar
+            scenario); 0 plans in the scenario's own bounds (the paper's setting).
+        resolution: validity checking resolution, m of motion of any robot.
+        yaw_weight: weight of yaw in the metric, m/rad.
+        edge_cost: ``"integral"`` or ``"work"`` (:class:`~baselines.cost.GCMObjective`).
+    """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     model = GCMModel.from_scenario(scenario)
-    space = FleetSpace.from_scenario(scenario, yaw_weight=yaw_weight)
+    space = margin_space(scenario, margin, yaw_weight)
     checker = ValidityChecker(model, space, resolution=resolution)
     objective = GCMObjective(model, space, edge_cost=edge_cost)
-    return Problem(scenario, model, space, checker, objective)
+    bounds_checker = None
+    if margin > 0:
+        full = FleetSpace.from_scenario(scenario, yaw_weight=yaw_weight)
+        bounds_checker = ValidityChecker(model, full, resolution=resolution)
+    return Problem(scenario, model, space, checker, objective, float(margin), bounds_checker)
 
 
 def make_planner(
@@ -135,7 +198,9 @@ def plan_result(
     problem = scenario if isinstance(scenario, Problem) else build_problem(scenario)
     p = make_planner(problem, planner, sampler, **overrides)
     s = problem.scenario
-    return p.solve(
+    return solve_between(
+        problem,
+        p,
         s.start,
         s.goal,
         time_limit=time_limit,
@@ -144,3 +209,374 @@ def plan_result(
         stop=stop,
         progress=progress,
     )
+
+
+def into_margin(problem: Problem, q: np.ndarray, name: str = "start") -> tuple[np.ndarray, bool]:
+    """``q`` (N, 4) moved straight inside the planner's margin, and whether it moved.
+
+    A configuration that is valid for the scenario but closer than ``margin`` to a bound (the
+    fleet's actual state, say) is clamped into the planner's box. The short local path from
+    ``q`` to the clamped one must be valid for the scenario's own bounds (``bounds_checker``)
+    and the clamped one valid for the planner; otherwise ``ValueError`` says which fails.
+    """
+    q = problem.space.check_shape(q, name)
+    if q.ndim != 2:
+        raise ValueError(f"{name} must be one configuration ({problem.space.n_robots}, 4)")
+    if bool(problem.space.contains(q)):
+        return q.copy(), False
+    inner = q.copy()
+    inner[:, :3] = np.clip(q[:, :3], problem.space.lo, problem.space.hi)
+    if not problem.bounds_checker.check_motion(q, inner, include_start=True).valid:
+        why = problem.bounds_checker.explain(q) or "the move inside the margin is invalid"
+        raise ValueError(f"{name} cannot be moved {problem.margin} m inside the bounds: {why}")
+    if not problem.checker.is_valid(inner):
+        why = problem.checker.explain(inner)
+        raise ValueError(f"{name} moved {problem.margin} m inside the bounds is invalid: {why}")
+    return inner, True
+
+
+def solve_between(
+    problem: Problem, planner, start: np.ndarray, goal: np.ndarray, **solve_kwargs
+) -> PlanResult:
+    """``planner.solve(start, goal)`` with endpoints closer than the margin to a bound.
+
+    Such an endpoint is moved inside the margin (:func:`into_margin`), the planner plans between
+    the moved endpoints, and the returned path starts (ends) with the original endpoint, so its
+    first (last) local path is the short straight move across the margin zone, checked against
+    the scenario's own bounds.
+    """
+    try:
+        s_in, s_moved = into_margin(problem, start, "start")
+        g_in, g_moved = into_margin(problem, goal, "goal")
+    except ValueError:  # let the planner report the invalid endpoint in its own words
+        return planner.solve(start, goal, **solve_kwargs)
+    res = planner.solve(s_in, g_in, **solve_kwargs)
+    if res.path is None or not (s_moved or g_moved):
+        return res
+    return _with_endpoints(problem, res, start if s_moved else None, goal if g_moved else None)
+
+
+def _with_endpoints(problem: Problem, res: PlanResult, start, goal) -> PlanResult:
+    """``res`` with ``start`` prepended and ``goal`` appended (either may be None)."""
+    q, c, lam = [res.path], [res.costs], [res.lambda2]
+    for end, where in ((start, 0), (goal, None)):
+        if end is None:
+            continue
+        e = np.asarray(end, dtype=float)[None].copy()
+        e[..., 3] = wrap_angle(e[..., 3])
+        ev = problem.bounds_checker.evaluate(e)
+        at = 0 if where == 0 else len(q)
+        q.insert(at, e)
+        c.insert(at, ev.cost)
+        lam.insert(at, ev.lambda2)
+    return PlanResult(np.concatenate(q), np.concatenate(c), np.concatenate(lam), res.stats)
+
+
+# ----------------------------------------------------------------------------- the pipeline
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Settings of :func:`run_pipeline`: plan, NEB, shortcut, time-parameterise.
+
+    Attributes:
+        planner: ``trrt`` | ``trrt-mono`` | ``atrrt``.
+        sampler: ``gcm`` | ``standard``.
+        time_limit: wall budget of the whole pipeline (planning, smoothing, shortcutting), s;
+            ``None``: none (then ``max_iterations`` must be given). Planning stops at its first
+            path; smoothing and shortcutting get what is left and stop early when it runs out.
+        max_iterations: planner iteration budget (``None``: none).
+        neb_iters: NEB sweeps (0 skips NEB).
+        shortcut_iters: shortcut attempts (0 skips shortcutting).
+        margin: clearance kept from every bound by the planner, NEB, the shortcutter and the
+            corner blends, m.
+        resolution: validity checking resolution, m of motion of any robot.
+        limits: the robots' motion limits for the trajectory.
+        blend: continuous-velocity trajectory with corner blends (default); False: the
+            polyline time law of :func:`~baselines.trajectory.time_parameterise` (stops at
+            bent corners unless ``limits.corner_jump`` > 0).
+        planner_overrides: fields of the planner's parameter dataclass (e.g. ``{"delta": 0.5}``).
+    """
+
+    planner: str = "trrt"
+    sampler: str = "gcm"
+    time_limit: float | None = 60.0
+    max_iterations: int | None = None
+    neb_iters: int = 10
+    shortcut_iters: int = 300
+    margin: float = 0.05
+    resolution: float = 0.05
+    limits: TrajectoryLimits = field(default_factory=TrajectoryLimits)
+    blend: bool = True
+    planner_overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise ValueError(
+                f"PipelineConfig.planner = {self.planner!r}; expected one of {PLANNERS}"
+            )
+        if self.sampler not in SAMPLERS:
+            raise ValueError(
+                f"PipelineConfig.sampler = {self.sampler!r}; expected one of {SAMPLERS}"
+            )
+        if self.time_limit is not None and not (self.time_limit > 0):
+            raise ValueError(
+                f"PipelineConfig.time_limit = {self.time_limit!r} must be > 0 s or None"
+            )
+        if self.time_limit is None and self.max_iterations is None:
+            raise ValueError("PipelineConfig needs time_limit and/or max_iterations")
+        for name in ("neb_iters", "shortcut_iters"):
+            v = getattr(self, name)
+            if int(v) != v or v < 0:
+                raise ValueError(f"PipelineConfig.{name} = {v!r} must be a whole number >= 0")
+        if not (math.isfinite(self.margin) and self.margin >= 0):
+            raise ValueError(f"PipelineConfig.margin = {self.margin!r} must be >= 0 m")
+
+    def build_problem(self, scenario: Scenario | str) -> Problem:
+        """The problem of ``scenario`` with this configuration's margin and resolution."""
+        return build_problem(scenario, margin=self.margin, resolution=self.resolution)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["planner_overrides"] = dict(self.planner_overrides)
+        return d
+
+
+@dataclass
+class PipelineResult:
+    """What :func:`run_pipeline` returns.
+
+    Attributes:
+        solved: a path was found.
+        failure: why not, in words (None when solved).
+        raw: the planner's path ``(M, N, 4)`` (with the endpoints outside the margin, if any).
+        smoothed: after NEB.
+        path: the final geometric path (after shortcutting); every local path valid.
+        trajectory: the time-parameterised ``path``.
+        stats: ``planner``, ``smoother``, ``shortcut``, ``trajectory`` statistics, ``costs``
+            (average cost of raw, smoothed, path), ``timings`` (``plan``, ``smooth``,
+            ``shortcut``, ``trajectory``, ``total``, s) and ``params``.
+        interrupted: ``stop`` returned True (the result holds what was done by then).
+        plan: the planner's :class:`~baselines.result.PlanResult` (waypoint costs, lambda2).
+    """
+
+    solved: bool
+    failure: str | None
+    raw: np.ndarray | None
+    smoothed: np.ndarray | None
+    path: np.ndarray | None
+    trajectory: Trajectory | None
+    stats: dict
+    interrupted: bool
+    plan: PlanResult | None = None
+
+
+def _seed_sequence(seed) -> np.random.SeedSequence:
+    if isinstance(seed, np.random.SeedSequence):
+        return seed
+    return np.random.SeedSequence(seed)
+
+
+def run_pipeline(
+    problem: Problem | Scenario | str,
+    config: PipelineConfig | None = None,
+    *,
+    start: np.ndarray | None = None,
+    goal: np.ndarray | None = None,
+    seed: int | np.random.SeedSequence | None = 0,
+    stop: Callable[[], bool] | None = None,
+    progress: Callable[[str, float, float | None, str], None] | None = None,
+) -> PipelineResult:
+    """Plan, NEB-smooth, shortcut and time-parameterise, start to goal.
+
+    Args:
+        problem: a :class:`Problem` built with ``config.margin`` and ``config.resolution``
+            (reuse it across calls), or a scenario / name / path to build one from.
+        config: the settings (default :class:`PipelineConfig`).
+        start, goal: ``(N, 4)``; default the scenario's. A valid endpoint closer than the
+            margin to a bound is moved straight inside it (:func:`into_margin`); the path
+            starts (ends) with the original endpoint, and the corner blends at the moved
+            endpoint are checked with the margin too, so the fleet comes to rest there.
+        seed: seeds the planner, NEB and shortcutter generators (spawned from one
+            ``SeedSequence``): same seed, same result, unless the wall budget cuts a stage.
+        stop: polled by every stage; True ends the pipeline with what is done (Ctrl-C).
+        progress: ``progress(stage, done, total, info)`` with stage ``plan`` (done in s),
+            ``smooth`` (sweeps) or ``shortcut`` (attempts).
+
+    Returns:
+        a :class:`PipelineResult`.
+    """
+    cfg = config if config is not None else PipelineConfig()
+    if not isinstance(problem, Problem):
+        problem = cfg.build_problem(problem)
+    if problem.margin != cfg.margin or problem.checker.resolution != cfg.resolution:
+        raise ValueError(
+            f"the problem was built with margin {problem.margin} m and resolution "
+            f"{problem.checker.resolution} m, the config says {cfg.margin} and {cfg.resolution}; "
+            "build it with config.build_problem(scenario)"
+        )
+    t0 = time.perf_counter()
+    deadline = None if cfg.time_limit is None else t0 + cfg.time_limit
+    rng_plan, rng_neb, rng_cut = (np.random.default_rng(s) for s in _seed_sequence(seed).spawn(3))
+    sc = problem.scenario
+    start = sc.start if start is None else start
+    goal = sc.goal if goal is None else goal
+    stopped = stop if stop is not None else (lambda: False)
+    timings = {"plan": 0.0, "smooth": 0.0, "shortcut": 0.0, "trajectory": 0.0, "total": 0.0}
+    stats: dict[str, Any] = {"timings": timings, "params": cfg.to_dict()}
+
+    def left() -> float | None:
+        return None if deadline is None else deadline - time.perf_counter()
+
+    def failed(why: str) -> PipelineResult:
+        timings["total"] = time.perf_counter() - t0
+        return PipelineResult(False, why, None, None, None, None, stats, bool(stopped()))
+
+    try:
+        s_in, s_moved = into_margin(problem, start, "start")
+        g_in, g_moved = into_margin(problem, goal, "goal")
+    except ValueError as e:
+        return failed(str(e))
+    stats.update(start_moved=s_moved, goal_moved=g_moved, margin=problem.margin)
+
+    # 1. Plan.
+    planner = make_planner(problem, cfg.planner, cfg.sampler, **dict(cfg.planner_overrides))
+    stats["params"]["planner_params"] = planner.params.to_dict()
+    on_plan = None
+    if progress is not None:
+
+        def on_plan(st) -> None:
+            progress("plan", st.elapsed, cfg.time_limit, f"it {st.iterations} nodes {st.nodes}")
+
+    res = planner.solve(
+        s_in,
+        g_in,
+        time_limit=left(),
+        max_iterations=cfg.max_iterations,
+        rng=rng_plan,
+        stop=stopped,
+        progress=on_plan,
+    )
+    timings["plan"] = time.perf_counter() - t0
+    stats["planner"] = res.stats.to_dict()
+    if not res.solved:
+        return failed(res.stats.failure or res.stats.stop_reason or "no path found")
+    inner = np.array(res.path)
+
+    # 2. NEB, with the planner's checker and objective.
+    smoothed = _neb(problem, inner, cfg, rng_neb, left, stopped, progress, stats)
+    timings["smooth"] = time.perf_counter() - t0 - timings["plan"]
+
+    # 3. Shortcuts.
+    t1 = time.perf_counter()
+    path = _shortcut(problem, smoothed, cfg, rng_cut, left, stopped, progress, stats)
+    timings["shortcut"] = time.perf_counter() - t1
+
+    def full(p: np.ndarray) -> np.ndarray:
+        parts = ([np.asarray(start, float)[None]] if s_moved else []) + [p]
+        parts += [np.asarray(goal, float)[None]] if g_moved else []
+        out = np.concatenate(parts)
+        out[..., 3] = wrap_angle(out[..., 3])
+        return out
+
+    raw, smoothed, path = full(inner), full(smoothed), full(path)
+
+    # 4. Time law.
+    t1 = time.perf_counter()
+    if cfg.blend:
+        traj = blended_trajectory(path, cfg.limits, problem.checker.is_valid_batch)
+    else:
+        traj = time_parameterise(path, cfg.limits)
+    timings["trajectory"] = time.perf_counter() - t1
+    stats["trajectory"] = {"duration": traj.duration, **getattr(traj, "info", {})}
+    stats["costs"] = {
+        name: problem.objective.path_cost(p).to_dict()
+        for name, p in (("raw", raw), ("smoothed", smoothed), ("path", path))
+    }
+    timings["total"] = time.perf_counter() - t0
+    plan = (
+        res
+        if not (s_moved or g_moved)
+        else _with_endpoints(problem, res, start if s_moved else None, goal if g_moved else None)
+    )
+    return PipelineResult(True, None, raw, smoothed, path, traj, stats, bool(stopped()), plan)
+
+
+def _neb(problem, path, cfg, rng, left, stopped, progress, stats) -> np.ndarray:
+    """NEB-smooth ``path`` within the budget; the input back if NEB is off or refuses it."""
+    info: dict[str, Any] = {"iterations_requested": cfg.neb_iters, "iterations": 0}
+    stats["smoother"] = info
+    remaining = left()
+    if (
+        cfg.neb_iters == 0
+        or len(path) < 3
+        or stopped()
+        or (remaining is not None and remaining <= 0)
+    ):
+        info["skipped"] = "off" if cfg.neb_iters == 0 else "no time left or stopped"
+        return path
+    params = NEBParams(
+        resolution=problem.checker.resolution, planar=problem.space.fixed_height is not None
+    )
+    smoother = NEBSmoother(problem.checker, params, objective=problem.objective)
+    cb = None
+    if progress is not None:
+
+        def cb(it: int, r) -> None:
+            progress("smooth", float(it), float(cfg.neb_iters), f"cost {r.cost_history[-1]:.3f}")
+
+    try:
+        r = smoother.smooth(
+            path, cfg.neb_iters, rng, time_limit=remaining, callback=cb, stop=stopped
+        )
+    except ValueError as e:  # the smoother refused the path: keep it as it is
+        info["error"] = str(e)
+        return path
+    info.update(
+        params=asdict(params),
+        iterations=r.iterations,
+        moves_tried=r.moves_tried,
+        moves_applied=r.moves_applied,
+        model_calls=r.model_calls,
+        time_s=r.time_s,
+    )
+    ok, seg = problem.checker.check_path(r.path)
+    if not ok:  # never expected: NEB keeps every local path valid; checked all the same
+        info["rejected"] = f"invalid at local path {seg}"
+        return path
+    return np.array(r.path)
+
+
+def _shortcut(problem, path, cfg, rng, left, stopped, progress, stats) -> np.ndarray:
+    """Shortcut ``path`` within the budget; the input back if off or out of time."""
+    remaining = left()
+    if (
+        cfg.shortcut_iters == 0
+        or len(path) < 3
+        or stopped()
+        or (remaining is not None and remaining <= 0)
+    ):
+        stats["shortcut"] = {
+            "skipped": "off" if cfg.shortcut_iters == 0 else "no time left or stopped"
+        }
+        return path
+    sc = Shortcutter(
+        problem.checker, problem.objective, ShortcutParams(iterations=cfg.shortcut_iters)
+    )
+    cb = None
+    if progress is not None:
+
+        def cb(it: int, r) -> None:
+            progress("shortcut", float(it), float(cfg.shortcut_iters), f"accepted {r.accepted}")
+
+    try:
+        r = sc.shortcut(path, rng, time_limit=remaining, stop=stopped, callback=cb)
+    except ValueError as e:
+        stats["shortcut"] = {"error": str(e)}
+        return path
+    stats["shortcut"] = r.to_dict()
+    ok, seg = problem.checker.check_path(r.path)
+    if not ok:  # never expected; checked all the same
+        stats["shortcut"]["rejected"] = f"invalid at local path {seg}"
+        return path
+    return r.path
