@@ -20,7 +20,6 @@ in the same folder, then ``os.replace``).
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ import numpy as np
 
 from baselines.cost import resample_by_arc_length
 from baselines.space import FleetSpace
+from gcm_env.atomic import check_writable
 from gcm_env.connectivity import GCMModel
 from gcm_env.plotting import (
     ROBOT_COLOURS,
@@ -37,42 +37,91 @@ from gcm_env.plotting import (
     save_figure,
     set_equal_aspect,
 )
-from gcm_env.scenario import Scenario, load_scenario
+from gcm_env.safe_load import parse_json, read_bounded
+from gcm_env.scenario import MAX_LENGTH, MAX_ROBOTS, Scenario, load_scenario
 
 __all__ = ["plot_plan", "load_plan", "path_profile"]
 
 
+# A plan of 100,000 samples of 12 robots is about 40 MB of JSON.
+MAX_PLAN_BYTES = 64 * 1024 * 1024
+
+
+def _array(plan: dict, key: str, source: Path, ndim: int) -> np.ndarray | None:
+    """``plan[key]`` as a finite float array of ``ndim`` dimensions (None when absent)."""
+    v = plan.get(key)
+    if v is None:
+        return None
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (ValueError, TypeError, OverflowError):
+        raise ValueError(f"{source}: '{key}' must be a rectangular array of numbers") from None
+    if arr.ndim != ndim:
+        raise ValueError(f"{source}: '{key}' must have {ndim} dimensions, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{source}: '{key}' contains null, NaN or infinite values")
+    if arr.size and np.abs(arr).max() > MAX_LENGTH:
+        raise ValueError(f"{source}: '{key}' has values beyond +-{MAX_LENGTH:g}")
+    return arr
+
+
 def load_plan(plan_json_path: str | os.PathLike) -> dict[str, Any]:
-    """Read a ``PLAN.json`` and check the keys the figures need.
+    """Read a ``PLAN.json`` (bounded: size, nesting) and check the schema the figures need.
+
+    ``waypoints`` (M >= 2, N >= 2, 4) is required; ``raw_waypoints`` (M', N, 4) and the per-
+    waypoint ``lambda2``, ``cost``, ``times`` (M,) are optional; ``scenario`` and
+    ``scenario_path`` must be strings when present.
 
     Raises:
-        ValueError: naming the file and the missing or malformed key.
+        ValueError: one line naming the file and the missing or malformed key.
     """
     path = Path(plan_json_path)
-    try:
-        plan = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read a plan: {exc}") from exc
+    plan = parse_json(read_bounded(path, limit=MAX_PLAN_BYTES), str(path))
+    if not isinstance(plan, dict):
+        raise ValueError(f"{path}: a plan must be a JSON object, got {type(plan).__name__}")
     if "waypoints" not in plan:
         raise ValueError(f"{path}: key 'waypoints' is missing")
+    for key in ("scenario", "scenario_path"):
+        v = plan.get(key)
+        if v is not None and not (isinstance(v, str) and len(v) <= 4096):
+            raise ValueError(f"{path}: '{key}' must be a string of at most 4096 characters")
+    n_robots = None
     for key in ("waypoints", "raw_waypoints"):
-        if plan.get(key) is None:
+        arr = _array(plan, key, path, 3)
+        if arr is None:
             continue
-        arr = np.asarray(plan[key], dtype=float)
-        if arr.ndim != 3 or arr.shape[-1] != 4 or len(arr) < 2:
-            raise ValueError(f"{path}: '{key}' must have shape (M >= 2, N, 4), got {arr.shape}")
+        if arr.shape[-1] != 4 or len(arr) < 2 or not 2 <= arr.shape[1] <= MAX_ROBOTS:
+            raise ValueError(
+                f"{path}: '{key}' must have shape (M >= 2, N in 2..{MAX_ROBOTS}, 4), "
+                f"got {arr.shape}"
+            )
+        if n_robots is not None and arr.shape[1] != n_robots:
+            raise ValueError(
+                f"{path}: 'raw_waypoints' has {arr.shape[1]} robots, 'waypoints' {n_robots}"
+            )
+        n_robots = arr.shape[1]
+        plan[key] = arr
+    m = len(plan["waypoints"])
+    for key in ("lambda2", "cost", "times"):
+        arr = _array(plan, key, path, 1)
+        if arr is not None and len(arr) != m:
+            raise ValueError(f"{path}: '{key}' has {len(arr)} values for {m} waypoints")
         plan[key] = arr
     return plan
 
 
 def _scenario(plan: dict[str, Any]) -> Scenario | None:
+    """The plan's scenario, if one loads (bounded) and has the plan's fleet size."""
+    n_robots = plan["waypoints"].shape[1]
     for ref in (plan.get("scenario_path"), plan.get("scenario")):
         if not ref:
             continue
         try:
-            return load_scenario(ref, check=False)
-        except Exception:  # noqa: BLE001 - any failure: draw without the scenario
+            scenario = load_scenario(ref, check=False)
+        except ValueError:  # ScenarioError included: draw without the scenario
             continue
+        if scenario.n_robots == n_robots:
+            return scenario
     return None
 
 
@@ -247,7 +296,11 @@ def plot_plan(
     """
     plan = load_plan(plan_json_path)
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out}: is not a folder; --out names the folder for the PNG files")
     out.mkdir(parents=True, exist_ok=True)
+    for name in ("paths.png", "cost.png", "adjacency.png"):
+        check_writable(out / name)  # before any drawing
     scenario = _scenario(plan)
     model = GCMModel.from_scenario(scenario) if scenario is not None else None
     prof = _profiles(plan, model, n_samples)

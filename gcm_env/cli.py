@@ -29,8 +29,8 @@ import math
 import os
 import sys
 import textwrap
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -38,9 +38,63 @@ from gcm_env.scenario import Scenario, ScenarioError, list_scenarios, load_scena
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+# Above about 0.5 obstacles per m^2 a forest is full: more draws place nothing more.
+MAX_DENSITY = 1.0
+MAX_EXTENT = 1000.0  # m, per axis of a generated workspace
+MAX_GENERATED = 5000  # obstacles a generated forest may ask for (density x area)
 
 
 # ----------------------------------------------------------------------------- parsing helpers
+
+
+def float_in(lo: float, hi: float, *, open_lo: bool = False) -> Callable[[str], float]:
+    """An argparse ``type``: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``open_lo``)."""
+    shown = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]"
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (math.isfinite(v) and (v > lo if open_lo else v >= lo) and v <= hi):
+            raise argparse.ArgumentTypeError(f"expected a number in {shown}, got {text!r}")
+        return v
+
+    parse.__name__ = f"number in {shown}"
+    return parse
+
+
+def int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse ``type``: a whole number in ``[lo, hi]``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected a whole number in [{lo}, {hi}], got {v}")
+        return v
+
+    parse.__name__ = f"whole number in [{lo}, {hi}]"
+    return parse
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (``gcm plan: error: ...``) and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def non_empty_name(text: str) -> str:
+    """An argparse ``type`` for ``--name``: what a scenario file accepts as its name."""
+    from gcm_env.scenario import check_name
+
+    why = check_name(text)
+    if why is not None:
+        raise argparse.ArgumentTypeError(why)
+    return text
 
 
 def parse_positions(text: str) -> np.ndarray:
@@ -93,8 +147,8 @@ def parse_size(text: str) -> tuple[float, float, float]:
         vals = tuple(float(p) for p in parts)
     except ValueError:
         raise ValueError(f"--size {text!r}: expected three numbers X,Y,Z in metres") from None
-    if not all(math.isfinite(v) and v > 0 for v in vals):
-        raise ValueError(f"--size {text!r}: every extent must be a positive finite number")
+    if not all(math.isfinite(v) and 0 < v <= MAX_EXTENT for v in vals):
+        raise ValueError(f"--size {text!r}: every extent must be a number in (0, {MAX_EXTENT:g}]")
     return vals  # type: ignore[return-value]
 
 
@@ -285,6 +339,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     size = parse_size(args.size)
+    asked = args.density * size[0] * size[1]
+    if asked > MAX_GENERATED:
+        raise ValueError(
+            f"--density {args.density:g} on {size[0]:g} x {size[1]:g} m asks for {asked:.0f} "
+            f"obstacles; at most {MAX_GENERATED}"
+        )
     scenario = generate_forest(
         args.seed, size=size, density=args.density, n_robots=args.robots, name=args.name
     )
@@ -326,7 +386,7 @@ def add_configuration_arguments(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``gcm`` parser; ``parser.subcommands`` is its subparsers action (to add more)."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="gcm",
         description="Fleet planning under generalized connectivity (GCM): scenarios and tools.",
     )
@@ -357,14 +417,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="output picture (format from the suffix: png, pdf, svg)",
     )
     p.add_argument("--no-goal", action="store_true", help="do not mark the goal formation")
-    p.add_argument("--elev", type=float, default=35.0, help="view elevation, degrees")
-    p.add_argument("--azim", type=float, default=-70.0, help="view azimuth, degrees")
-    p.add_argument("--dpi", type=int, default=110, help="resolution of raster outputs")
+    p.add_argument(
+        "--elev", type=float_in(-90, 90), default=35.0, help="view elevation, degrees [-90, 90]"
+    )
+    p.add_argument("--azim", type=float_in(-360, 360), default=-70.0, help="view azimuth, degrees")
+    p.add_argument(
+        "--dpi", type=int_in(10, 600), default=110, help="resolution of raster outputs [10, 600]"
+    )
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("generate", help="write a procedurally generated scenario")
     p.add_argument("kind", choices=("forest",), help="what to generate")
-    p.add_argument("--seed", type=int, required=True, help="random seed (>= 0)")
+    p.add_argument("--seed", type=int_in(0, 2**63 - 1), required=True, help="random seed (>= 0)")
     p.add_argument(
         "--size",
         default="20,20,5",
@@ -373,12 +437,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--density",
-        type=float,
+        type=float_in(0, MAX_DENSITY),
         default=0.06,
-        help="trees and rocks per square metre of ground (default 0.06)",
+        help=f"trees and rocks per square metre of ground, [0, {MAX_DENSITY:g}] (default 0.06)",
     )
-    p.add_argument("--robots", type=int, default=4, help="fleet size, >= 2 (default 4)")
-    p.add_argument("--name", default=None, help="scenario name (default forest-s<SEED>)")
+    p.add_argument(
+        "--robots", type=int_in(2, 100), default=4, help="fleet size, [2, 100] (default 4)"
+    )
+    p.add_argument(
+        "--name",
+        type=non_empty_name,
+        default=None,
+        help="scenario name, 1-100 printable characters (default forest-s<SEED>)",
+    )
     p.add_argument("--out", required=True, metavar="F.yaml", help="output scenario file")
     p.set_defaults(func=cmd_generate)
     return parser

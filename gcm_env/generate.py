@@ -165,6 +165,17 @@ def _footprint(parts: Sequence[Obstacle]) -> float:
     return float(o.radius)
 
 
+def _gap_to_box(parts: Sequence[Obstacle], lo: np.ndarray, hi: np.ndarray) -> float:
+    """A lower bound (m) on the horizontal gap between ``parts`` and the rectangle [lo, hi]."""
+    gap = np.inf
+    for o in parts:
+        c = o.center[:2]
+        r = 0.5 * float(np.hypot(o.size[0], o.size[1])) if isinstance(o, Box) else float(o.radius)
+        d = np.hypot(*np.maximum(np.maximum(lo - c, c - hi), 0.0))
+        gap = min(gap, float(d) - r)
+    return gap
+
+
 def _interferes(
     parts: Sequence[Obstacle], fleets: Sequence[np.ndarray], params: GCMParams, zone_margin: float
 ) -> bool:
@@ -240,6 +251,10 @@ def generate_forest(
     placed: list[tuple[np.ndarray, float]] = []  # (xy, footprint radius)
     obstacles: list[Obstacle] = []
     z_ground = 0.0
+    # Robots and links lie in the fleets' horizontal bounding boxes: a part farther than
+    # `reach` from both cannot change a weight, so the exact test is skipped for it.
+    boxes = [(q[:, :2].min(axis=0), q[:, :2].max(axis=0)) for q in (start, goal)]
+    reach = max(params.d_M + zone_margin, params.d_o_max) + 1e-6
     for _ in range(n_target):
         for _try in range(200):
             xy = rng.uniform([0.3, 0.3], ext[:2] - 0.3)
@@ -250,10 +265,13 @@ def generate_forest(
             r = _footprint(parts)
             if any(np.hypot(*(xy - c)) < r + rc + 0.4 for c, rc in placed):
                 continue
-            if _interferes(parts, (start, goal), params, zone_margin):
+            near = any(_gap_to_box(parts, lo, hi) < reach for lo, hi in boxes)
+            if near and _interferes(parts, (start, goal), params, zone_margin):
                 continue
             placed.append((xy, r))
             obstacles.extend(parts)
+            break
+        else:  # 200 draws found no free spot: the forest is full, more would place nothing
             break
 
     n_trees = sum(isinstance(o, Cylinder) for o in obstacles)

@@ -1,14 +1,18 @@
 """Scenario files: YAML -> frozen dataclasses, with strict keys and errors that name the problem.
 
 The format is the contract in ``shared/spec/interfaces.md``: metres and degrees in the file,
-metres and radians in code. Unknown keys, wrong types, non-finite numbers and invalid start or
-goal configurations raise :class:`ScenarioError` naming the file, the key path and the value.
+metres and radians in code. Unknown or duplicate keys, wrong types, numbers that are not finite
+or out of range (every length within ``MAX_LENGTH``), ``gcm:`` values that contradict their
+meaning and invalid start or goal configurations raise :class:`ScenarioError`, one line naming
+the file, the key path and the value. Files are read bounded (:mod:`gcm_env.safe_load`: size,
+nesting, alias expansion) as YAML 1.2.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import reprlib
 import sys
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -18,6 +22,13 @@ import numpy as np
 import yaml
 
 from gcm_env.atomic import atomic_write_text
+from gcm_env.safe_load import parse_yaml, read_bounded
+
+# Lengths (m), coordinates and angles (deg) beyond this are refused: far past any real workspace,
+# and far enough below the float range that extents, squares and sums stay finite.
+MAX_LENGTH = 1e6
+MAX_ROBOTS = 1000
+MAX_NAME = 100
 
 
 def _scenario_dir() -> Path:
@@ -67,8 +78,15 @@ class GCMParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not math.isfinite(v):
-                raise ScenarioError(f"gcm.{f.name} must be finite, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ScenarioError(f"gcm.{f.name}: expected a finite number, got {_show(v)}")
+            if abs(v) > MAX_LENGTH:
+                raise ScenarioError(f"gcm.{f.name}: must be within +-{MAX_LENGTH:g}, got {v!r}")
+            if f.name in _NON_NEGATIVE:
+                if v < 0:
+                    raise ScenarioError(f"gcm.{f.name}: must be >= 0, got {v!r}")
+            elif v <= 0:  # gains, distances, widths, the cost's scale and rate, lambda2_min
+                raise ScenarioError(f"gcm.{f.name}: must be positive, got {v!r}")
         for lo, hi in (
             ("d_1", "D"),
             ("d_o_min", "d_o_max"),
@@ -78,12 +96,14 @@ class GCMParams:
         ):
             if not getattr(self, lo) < getattr(self, hi):
                 raise ScenarioError(
-                    f"gcm.{lo} ({getattr(self, lo)}) must be smaller than gcm.{hi} "
-                    f"({getattr(self, hi)})"
+                    f"gcm.{lo}: {getattr(self, lo)!r} must be smaller than gcm.{hi} "
+                    f"({getattr(self, hi)!r})"
                 )
-        for name in ("sigma", "c_max"):
-            if getattr(self, name) <= 0:
-                raise ScenarioError(f"gcm.{name} must be positive, got {getattr(self, name)}")
+
+
+# d_o_min = 0: line of sight is lost only when a link touches an obstacle. Every other GCM
+# parameter is a gain, a distance, a width or a rate, and must be positive.
+_NON_NEGATIVE = {"d_o_min"}
 
 
 def _vec3(v: Any) -> np.ndarray:
@@ -214,7 +234,7 @@ class _Ctx:
         for k in d:
             if k not in required | optional:
                 allowed = ", ".join(sorted(required | optional))
-                raise self.fail(_join(path, str(k)), f"unknown key (allowed: {allowed})")
+                raise self.fail(_join(path, _key(k)), f"unknown key (allowed: {allowed})")
         for k in sorted(required):
             if k not in d:
                 raise self.fail(_join(path, k), "missing required key")
@@ -222,11 +242,16 @@ class _Ctx:
     def number(self, v: Any, path: str, *, positive: bool = False) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.fail(path, f"expected a number, got {_show(v)}")
-        x = float(v)
+        try:
+            x = float(v)
+        except OverflowError:  # an integer beyond the float range
+            x = math.inf
         if not math.isfinite(x):
-            raise self.fail(path, f"expected a finite number, got {v!r}")
+            raise self.fail(path, f"expected a finite number, got {_show(v)}")
+        if abs(x) > MAX_LENGTH:
+            raise self.fail(path, f"must be within +-{MAX_LENGTH:g}, got {_show(v)}")
         if positive and x <= 0:
-            raise self.fail(path, f"expected a positive number, got {v!r}")
+            raise self.fail(path, f"expected a positive number, got {_show(v)}")
         return x
 
     def vector(self, v: Any, path: str, n: int, *, positive: bool = False) -> list[float]:
@@ -235,8 +260,9 @@ class _Ctx:
         return [self.number(x, f"{path}[{i}]", positive=positive) for i, x in enumerate(v)]
 
     def string(self, v: Any, path: str) -> str:
-        if not isinstance(v, str) or not v.strip():
-            raise self.fail(path, f"expected a non-empty string, got {_show(v)}")
+        why = check_name(v)
+        if why is not None:
+            raise self.fail(path, why)
         return v
 
 
@@ -244,9 +270,29 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlong = 2, 40, 40, 40
+
+
 def _show(v: Any) -> str:
-    s = repr(v)
+    """A short repr: bounded in work too, so a huge aliased value cannot hang the error."""
+    s = _REPR.repr(v)
     return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _key(k: Any) -> str:
+    return k if isinstance(k, str) and len(k) <= 60 and k.isprintable() else _show(k)
+
+
+def check_name(v: Any) -> str | None:
+    """Why ``v`` is not a usable scenario name (None if it is): 1-100 printable characters."""
+    if not isinstance(v, str) or not v.strip():
+        return f"expected a non-empty string, got {_show(v)}"
+    if len(v) > MAX_NAME:
+        return f"longer than {MAX_NAME} characters: {_show(v)}"
+    if not v.isprintable():
+        return f"contains control characters: {_show(v)}"
+    return None
 
 
 def _parse_obstacle(ctx: _Ctx, raw: Any, path: str) -> Obstacle:
@@ -282,6 +328,8 @@ def _parse_fleet(ctx: _Ctx, raw: Any) -> tuple[np.ndarray, np.ndarray]:
             raise ctx.fail(
                 path, f"expected a list of at least 2 robots [x, y, z, yaw], got {_show(rows)}"
             )
+        if len(rows) > MAX_ROBOTS:
+            raise ctx.fail(path, f"{len(rows)} robots; at most {MAX_ROBOTS} are supported")
         q = np.array([ctx.vector(r, f"{path}[{i}]", 4) for i, r in enumerate(rows)], dtype=float)
         q[:, 3] = np.radians(q[:, 3])
         out.append(q)
@@ -308,6 +356,8 @@ def scenario_from_dict(data: Any, *, source: str = "<dict>", check: bool = True)
     description = d.get("description", "")
     if not isinstance(description, str):
         raise ctx.fail("description", f"expected a string, got {_show(description)}")
+    if len(description) > 10_000:
+        raise ctx.fail("description", "longer than 10000 characters")
 
     b = ctx.mapping(d["bounds"], "bounds")
     ctx.keys(b, "bounds", {"min", "max"}, set())
@@ -387,13 +437,9 @@ def load_scenario(name_or_path: str | os.PathLike, *, check: bool = True) -> Sce
             )
         p = shipped
     try:
-        text = p.read_text()
-    except OSError as e:
-        raise ScenarioError(f"{p}: cannot read: {e.strerror or e}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{p}: not valid YAML: {e}") from None
+        data = parse_yaml(read_bounded(p), str(p))
+    except ValueError as e:
+        raise ScenarioError(str(e)) from None
     if data is None:
         raise ScenarioError(f"{p}: the file is empty")
     return scenario_from_dict(data, source=str(p), check=check)

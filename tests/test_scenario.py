@@ -115,7 +115,7 @@ MALFORMED = [
     ("robots in each other's cylinder", "fleet.start.1", [1.2, 1.1, 1.3, 0], r"robots 0 and 1"),
     ("start outside bounds", "fleet.start.0", [-1, 1, 1, 0], r"robot 0 .* outside the bounds"),
     ("disconnected goal", "fleet.goal.0", [6, 0.3, 1, 0], r"fleet\.goal.*lambda2 .* below"),
-    ("inconsistent gcm", "gcm.d_1", 3.0, r"gcm\.d_1 \(3\.0\) must be smaller than gcm\.D"),
+    ("inconsistent gcm", "gcm.d_1", 3.0, r"gcm\.d_1: 3\.0 must be smaller than gcm\.D \(2\.5\)"),
 ]
 
 
