@@ -1,0 +1,257 @@
+"""The planner interface of the harness, this project's planners behind it, and the name lookup.
+
+A benchmark planner is any class with this shape (OMPL's split: the problem is set up once, the
+budget is an argument of ``solve``)::
+
+    class MyPlanner:
+        name = "my-planner"                      # optional; the spec is used otherwise
+        def setup(self, problem) -> None: ...    # a baselines.pipeline.Problem
+        def solve(self, *, time_limit: float, max_iterations: int | None,
+                  seed: int) -> PlannerOutput: ...
+
+``problem`` gives the scenario (``start``, ``goal``: (N, 4); bounds, obstacles), the
+``GCMModel``, the ``FleetSpace``, the ``ValidityChecker`` and the ``GCMObjective``. ``solve``
+must return within ``time_limit`` seconds (the harness kills it from outside a grace period
+later and records a timeout) and should draw all randomness from ``numpy.random.default_rng(
+seed)``. Whatever path it returns is re-checked by :func:`baselines.bench.check.check_path`
+and scored by :func:`baselines.bench.check.score_path`; a path that fails is recorded as
+invalid, never as a success.
+
+A planner is named on the command line by a *spec*: ``NAME`` or ``module:Class``, optionally
+followed by post-processing of the raw path, ``+neb`` (10 NEB sweeps; ``+nebK`` for K) and
+``+shortcut`` (:mod:`baselines.shortcut`), in that order, and ``+samples`` (count the valid
+samples of the shooting function; one extra batched validity call per sample batch). The
+names (:data:`PRESETS`): ``trrt`` (bidirectional T-RRT, GCM shooting), ``trrt-mono``,
+``move3d`` (the Move3D-like T-RRT: one tree, direct downhill connection to the goal),
+``atrrt``, each with ``-standard`` for standard shooting, and ``ompl-trrt`` (OMPL 1.7's TRRT in
+its own interpreter, :mod:`baselines.bench.ompl_peer`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = [
+    "PRESETS",
+    "BenchPlanner",
+    "OurPlanner",
+    "PlannerOutput",
+    "PlannerSpec",
+    "make_bench_planner",
+    "parse_spec",
+]
+
+
+@dataclass
+class PlannerOutput:
+    """What ``solve`` returns.
+
+    Attributes:
+        path: (M, N, 4) waypoints from start to goal, or None when no path was found.
+        stats: JSON-ready statistics (counters, ``stop_reason``...), stored with the run.
+        time_to_first_solution: s from the start of ``solve``; None: the harness uses the
+            time ``solve`` took (right for planners that stop at their first path).
+        progress: ``[(time s, {property: value}), ...]`` sampled during the run (optional).
+        time: s the planning itself took, where the planner measures it apart from work the
+            harness should not count (a peer's interpreter start and set-up); None: the
+            harness's wall time of ``solve``.
+    """
+
+    path: np.ndarray | None
+    stats: dict = field(default_factory=dict)
+    time_to_first_solution: float | None = None
+    progress: list = field(default_factory=list)
+    time: float | None = None
+
+
+@runtime_checkable
+class BenchPlanner(Protocol):
+    """The interface (see the module docstring)."""
+
+    def setup(self, problem: Any) -> None: ...
+
+    def solve(self, *, time_limit: float, max_iterations: int | None, seed: int) -> Any: ...
+
+
+# name -> (pipeline planner, sampler, TRRTParams overrides)
+MOVE3D = {"bidirectional": False, "connect": "direct", "goal_climb": False}
+PRESETS: dict[str, tuple[str, str, dict]] = {
+    "trrt": ("trrt", "gcm", {}),
+    "trrt-mono": ("trrt-mono", "gcm", {}),
+    "move3d": ("trrt-mono", "gcm", MOVE3D),
+    "atrrt": ("atrrt", "gcm", {}),
+}
+for _name, (_planner, _, _over) in list(PRESETS.items()):
+    PRESETS[f"{_name}-standard"] = (_planner, "standard", _over)
+PEERS = ("ompl-trrt",)
+
+
+class CountingSampler:
+    """Wraps a sampler; counts its samples and how many are valid configurations."""
+
+    def __init__(self, sampler, checker) -> None:
+        self.sampler, self.checker = sampler, checker
+        self.samples = 0
+        self.valid = 0
+
+    def sample_batch(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        q = np.asarray(self.sampler.sample_batch(rng, n), dtype=float)
+        self.samples += len(q)
+        self.valid += int(np.count_nonzero(self.checker.is_valid_batch(q)))
+        return q
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        return self.sample_batch(rng, 1)[0]
+
+
+class OurPlanner:
+    """One of :data:`PRESETS` (a T-RRT variant or AT-RRT built by ``pipeline.make_planner``).
+
+    Args:
+        preset: a key of :data:`PRESETS`.
+        count_samples: wrap the sampler in a :class:`CountingSampler` (the "valid samples"
+            acceptance measure of Table III).
+    """
+
+    def __init__(self, preset: str, *, count_samples: bool = False) -> None:
+        if preset not in PRESETS:
+            raise ValueError(f"unknown planner {preset!r}; expected one of {', '.join(PRESETS)}")
+        self.name = preset
+        self.count_samples = count_samples
+        self._problem = None
+
+    def setup(self, problem) -> None:
+        self._problem = problem
+
+    def solve(self, *, time_limit: float, max_iterations: int | None, seed: int) -> PlannerOutput:
+        from baselines.pipeline import make_planner
+        from baselines.sampling import make_sampler
+
+        pb = self._problem
+        kind, sampler_name, overrides = PRESETS[self.name]
+        sampler = make_sampler(sampler_name, pb.space, pb.scenario.gcm)
+        counter = CountingSampler(sampler, pb.checker) if self.count_samples else None
+        planner = make_planner(pb, kind, counter or sampler, **overrides)
+        progress: list = []
+        t0 = time.perf_counter()
+
+        def record(st) -> None:
+            progress.append(
+                (time.perf_counter() - t0, {"iterations": st.iterations, "graph states": st.nodes})
+            )
+
+        res = planner.solve(
+            pb.scenario.start,
+            pb.scenario.goal,
+            time_limit=time_limit,
+            max_iterations=max_iterations,
+            rng=np.random.default_rng(seed),
+            progress=record,
+            progress_interval=0.5,
+        )
+        stats = res.stats.to_dict()
+        stats.pop("temperatures", None)  # one value per rejection: too long for the database
+        attempts = res.stats.accepted + res.stats.rejected
+        stats["accepted_extensions"] = res.stats.accepted
+        stats["extension_attempts"] = attempts
+        if counter is not None:
+            stats["samples"] = counter.samples
+            stats["valid_samples"] = counter.valid
+        first = res.stats.time_to_first_solution if kind == "atrrt" else None
+        return PlannerOutput(res.path, stats, first, progress)
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A parsed planner spec: base name (or ``module:Class``) and post-processing."""
+
+    text: str
+    base: str
+    neb_iters: int = 0
+    shortcut: bool = False
+    count_samples: bool = False
+
+    @property
+    def simplified(self) -> bool:
+        return self.neb_iters > 0 or self.shortcut
+
+
+_SUFFIX = re.compile(r"^(neb(\d+)?|shortcut|samples)$")
+
+
+def parse_spec(text: str) -> PlannerSpec:
+    """Parse ``NAME[+neb[K]][+shortcut][+samples]``; ``ValueError`` names the bad part."""
+    parts = [p.strip() for p in str(text).split("+")]
+    base, rest = parts[0], parts[1:]
+    if not base:
+        raise ValueError(f"planner spec {text!r}: empty planner name")
+    if ":" not in base and base not in PRESETS and base not in PEERS:
+        known = ", ".join([*PRESETS, *PEERS])
+        raise ValueError(
+            f"planner spec {text!r}: unknown planner {base!r}; known: {known}, or module:Class"
+        )
+    neb, shortcut, samples = 0, False, False
+    for p in rest:
+        m = _SUFFIX.match(p)
+        if m is None:
+            raise ValueError(
+                f"planner spec {text!r}: unknown post-processing {p!r} "
+                "(expected neb, nebK, shortcut, samples)"
+            )
+        if p.startswith("neb"):
+            neb = int(m.group(2)) if m.group(2) else 10
+            if neb < 1:
+                raise ValueError(f"planner spec {text!r}: NEB sweeps must be >= 1, got {neb}")
+        elif p == "shortcut":
+            shortcut = True
+        else:
+            samples = True
+    if samples and base not in PRESETS:
+        raise ValueError(f"planner spec {text!r}: +samples only applies to {', '.join(PRESETS)}")
+    return PlannerSpec(str(text), base, neb, shortcut, samples)
+
+
+def make_bench_planner(spec: PlannerSpec, *, ompl_python: str | None = None) -> Any:
+    """An instance of the spec's base planner (not yet set up)."""
+    if spec.base in PRESETS:
+        return OurPlanner(spec.base, count_samples=spec.count_samples)
+    if spec.base == "ompl-trrt":
+        from baselines.bench.ompl_peer import OMPLTRRT
+
+        return OMPLTRRT(python=ompl_python)
+    module_name, _, class_name = spec.base.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(
+            f"planner spec {spec.text!r}: cannot import {module_name!r}: {exc}"
+        ) from exc
+    cls = getattr(module, class_name, None)
+    if cls is None:
+        raise ValueError(f"planner spec {spec.text!r}: {module_name!r} has no {class_name!r}")
+    planner = cls()
+    for method in ("setup", "solve"):
+        if not callable(getattr(planner, method, None)):
+            raise ValueError(f"planner spec {spec.text!r}: {class_name} has no {method}() method")
+    return planner
+
+
+def as_output(value: Any, spec_text: str) -> PlannerOutput:
+    """A user's ``solve`` result as :class:`PlannerOutput` (a bare path or None accepted)."""
+    if isinstance(value, PlannerOutput):
+        return value
+    if value is None or isinstance(value, (np.ndarray, list, tuple)):
+        return PlannerOutput(None if value is None else np.asarray(value, dtype=float))
+    path = getattr(value, "path", None)
+    stats = getattr(value, "stats", {}) or {}
+    if hasattr(stats, "to_dict"):
+        stats = stats.to_dict()
+    if not isinstance(stats, dict):
+        raise TypeError(f"{spec_text}: solve() returned stats of type {type(stats).__name__}")
+    return PlannerOutput(path, dict(stats), getattr(value, "time_to_first_solution", None))
