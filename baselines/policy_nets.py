@@ -90,12 +90,16 @@ class PerRobotNet(nn.Module):
         self.body = _mlp([own_dim + embed, *hidden])
         self.head = nn.Linear(hidden[-1], act_dim)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def raw(self, x: torch.Tensor) -> torch.Tensor:
+        """The unclipped output."""
         own = x[:, : self.own_dim]
         slots = x[:, self.own_dim :].reshape(x.shape[0], -1, NEIGHBOUR_SLOT)
         mask = slots[:, :, NEIGHBOUR_SLOT - 1 :]
         pooled = (self.encoder(slots) * mask).sum(1) / mask.sum(1).clamp(min=1.0)
-        return self.head(self.body(torch.cat([own, pooled], dim=-1))).clamp(-1.0, 1.0)
+        return self.head(self.body(torch.cat([own, pooled], dim=-1)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.raw(x).clamp(-1.0, 1.0)
 
 
 _NETS = {"CentralMLP": CentralMLP, "PerRobotNet": PerRobotNet}

@@ -1,0 +1,146 @@
+"""train/bc.py end to end on a tiny dataset in the layout of gcm demos (Minari hdf5 + npz)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import gcm_env  # noqa: F401
+from baselines.controllers import GoToGoal
+
+pytest.importorskip("torch")
+minari = pytest.importorskip("minari")
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV_ID = "gcm_env/Open-v0"
+
+
+def make_demo_dataset(root: Path, dataset_id: str, seeds, n_steps: int = 40) -> Path:
+    """Go-to-goal episodes (cut at ``n_steps``) written as gcm demos writes the expert's."""
+    from minari.data_collector import EpisodeBuffer
+
+    env = gym.make(ENV_ID, start_noise=0.1, max_episode_steps=n_steps)
+    buffers, per_obs, per_act, lengths = [], [], [], []
+    for k, seed in enumerate(seeds):
+        policy = GoToGoal()
+        obs, _ = env.reset(seed=int(seed))
+        policy.reset(env, int(seed))
+        sim = env.unwrapped.sim
+        o, a, r, te, tr = [obs], [], [], [], []
+        po, pa = [sim.task.observe_agents(sim.state)], []
+        done = False
+        while not done:
+            act = policy.act(obs)
+            obs, reward, terminated, truncated, _ = env.step(act)
+            o.append(obs), a.append(act), r.append(reward), te.append(terminated)
+            tr.append(truncated), po.append(sim.task.observe_agents(sim.state))
+            pa.append(act.reshape(sim.n_robots, -1))
+            done = terminated or truncated
+        buffers.append(
+            EpisodeBuffer(
+                id=k,
+                seed=int(seed),
+                observations=np.array(o),
+                actions=np.array(a),
+                rewards=r,
+                terminations=te,
+                truncations=tr,
+                infos={},
+            )
+        )
+        per_obs.append(np.array(po)), per_act.append(np.array(pa)), lengths.append(len(a))
+    os.environ["MINARI_DATASETS_PATH"] = str(root)
+    try:
+        minari.create_dataset_from_buffers(dataset_id, buffers, env=env.spec, data_format="hdf5")
+    finally:
+        os.environ.pop("MINARI_DATASETS_PATH")
+    folder = root / dataset_id
+    np.savez(
+        folder / "per_robot.npz",
+        observations=np.concatenate(per_obs).astype(np.float32),
+        actions=np.concatenate(per_act).astype(np.float32),
+        episode_lengths=np.array(lengths, dtype=np.int64),
+        episode_seeds=np.array(seeds, dtype=np.int64),
+    )
+    return folder
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    return make_demo_dataset(tmp_path_factory.mktemp("demos"), "gcm/open-test-v0", [0, 1, 2])
+
+
+def test_load_dataset_views_agree(dataset):
+    sys.path.insert(0, str(ROOT))
+    from train.bc import load_dataset
+
+    central = load_dataset(str(dataset), "central")
+    per = load_dataset(str(dataset), "per_robot")
+    n = central["n_robots"]
+    assert len(central["obs"]) == len(central["act"]) == 3 * 40
+    assert len(per["obs"]) == n * len(central["obs"])
+    np.testing.assert_allclose(per["act"].reshape(len(central["act"]), -1), central["act"])
+
+
+@pytest.mark.parametrize("view", ["central", "per_robot"])
+def test_bc_script_runs(dataset, tmp_path, view):
+    out = tmp_path / view
+    cmd = [
+        sys.executable, str(ROOT / "train" / "bc.py"),
+        "--dataset", str(dataset), "--view", view, "--epochs", "2", "--batch-size", "32",
+        "--hidden", "16", "16", "--eval-episodes", "1", "--eval-env-kwargs",
+        "{max_episode_steps: 30}", "--out", str(out),
+    ]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    for name in ("policy.pt", "args.json", "eval.json", "curve.json"):
+        assert (out / name).is_file(), name
+    assert list((out / "tb").iterdir()), "no TensorBoard events"
+    summary = json.loads((out / "eval.json").read_text())["summary"]
+    assert summary["eval_env"] == ENV_ID and summary["episodes"] == 1
+    assert "bc.py" in json.loads((out / "args.json").read_text())["command"]
+
+
+def test_bc_learns_the_demonstrations(dataset, tmp_path):
+    """Enough epochs fit go-to-goal well: the clone's error on the training data falls."""
+    sys.path.insert(0, str(ROOT))
+    from train.bc import Args, train_one
+
+    args = Args(
+        dataset=str(dataset), view="per_robot", epochs=40, batch_size=64, hidden=(64, 64),
+        eval_episodes=1, eval_env_kwargs="{max_episode_steps: 10}", out=str(tmp_path / "fit"),
+    )  # fmt: skip
+    train_one(args)
+    curve = json.loads((tmp_path / "fit" / "curve.json").read_text())
+    assert curve[-1]["train_loss"] < 0.2 * curve[0]["train_loss"]
+
+
+def test_bc_refuses_evaluation_seeds(tmp_path):
+    sys.path.insert(0, str(ROOT))
+    from baselines.evaluate import EVAL_SEEDS
+    from train.bc import load_dataset
+
+    folder = make_demo_dataset(tmp_path, "gcm/leak-v0", [EVAL_SEEDS[0]], n_steps=5)
+    with pytest.raises(ValueError, match="not a training seed"):
+        load_dataset(str(folder), "central")
+
+
+def test_two_seeds_in_parallel(dataset, tmp_path):
+    cmd = [
+        sys.executable, str(ROOT / "train" / "bc.py"),
+        "--dataset", str(dataset), "--epochs", "1", "--hidden", "8", "--eval-episodes", "1",
+        "--eval-env-kwargs", "{max_episode_steps: 5}", "--seeds", "3", "4", "--workers", "2",
+        "--out", str(tmp_path / "multi"),
+    ]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    runs = json.loads((tmp_path / "multi" / "seeds.json").read_text())["runs"]
+    assert [r["seed"] for r in runs] == [3, 4]
+    assert (tmp_path / "multi" / "seed_3" / "policy.pt").is_file()

@@ -1,0 +1,272 @@
+"""Behaviour cloning (torch) from a planner-expert dataset written by ``gcm demos``, in one file.
+
+Two views of the same episodes:
+
+* ``--view central``: one network (:class:`~baselines.policy_nets.CentralMLP`) maps the env's
+  flat observation to the whole fleet's action; read from the Minari dataset (hdf5).
+* ``--view per_robot``: one network shared by every robot
+  (:class:`~baselines.policy_nets.PerRobotNet`) maps a robot's own observation to its action;
+  read from the dataset's ``per_robot.npz``. Its neighbour slots are pooled, so the policy runs
+  on fleets of any size.
+
+    gcm demos gcm_env/Academic-v1 --episodes 200 --seed 0 --dataset-id gcm/academic-v1 --root data
+    python train/bc.py --dataset data/gcm/academic-v1 --view central --out runs/bc_academic
+    gcm evaluate runs/bc_academic --env gcm_env/Academic-v1 --seeds 2000000-2000099
+
+Loss: mean squared error between the network's output and the expert's action (both in
+[-1, 1]), Adam, minibatches drawn from a ``numpy.random.Generator`` seeded by ``--seed``; a
+tenth of the episodes (at least one) is held out for a validation loss. Outputs under
+``--out``: ``policy.pt`` (best validation loss; ``gcm evaluate`` reads it), ``args.json``,
+``eval.json`` (the end-of-training evaluation on :data:`~baselines.evaluate.VALIDATION_SEEDS`,
+never the held-out evaluation seeds), ``curve.json`` and TensorBoard logs under ``tb/``.
+The dataset's episode seeds must be training seeds (below ``TRAIN_SEED_LIMIT``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
+
+from baselines import policy_nets as nets  # noqa: E402
+from baselines.evaluate import VALIDATION_SEEDS, check_training_seeds, evaluate  # noqa: E402
+from train.common import command_line, parse_args, run_seeds, write_json  # noqa: E402
+
+
+@dataclass
+class Args:
+    dataset: str = "data/gcm/academic-v1"
+    """dataset folder ROOT/ID written by gcm demos (Minari hdf5 + per_robot.npz)"""
+    view: str = "central"
+    """central (one network for the fleet) or per_robot (one shared network per robot)"""
+    seed: int = 1
+    """seed of the network initialisation, the minibatches and the split"""
+    out: str = "runs/bc"
+    """output folder"""
+    epochs: int = 30
+    """passes over the training transitions"""
+    batch_size: int = 256
+    """transitions per gradient step"""
+    learning_rate: float = 1e-3
+    """Adam learning rate"""
+    hidden: tuple[int, ...] = (256, 256)
+    """hidden layer sizes"""
+    embed: int = 32
+    """per_robot: size of the neighbour encoding"""
+    val_fraction: float = 0.1
+    """fraction of the episodes held out for the validation loss"""
+    eval_env: str = ""
+    """env id of the evaluations (default: the dataset's env)"""
+    eval_env_kwargs: str = "{}"
+    """YAML mapping of gymnasium.make arguments for the evaluations"""
+    eval_episodes: int = 20
+    """episodes of the final evaluation (VALIDATION_SEEDS)"""
+    eval_every: int = 0
+    """also evaluate every this many epochs (curve.json, TensorBoard); 0: only at the end"""
+    curve_episodes: int = 5
+    """episodes of each intermediate evaluation"""
+    threads: int = 1
+    """torch CPU threads"""
+
+
+# ----------------------------------------------------------------------------- data
+
+
+def load_dataset(path: str, view: str) -> dict:
+    """Transitions of a ``gcm demos`` dataset folder: ``obs``, ``act``, ``episode`` per row.
+
+    central: obs (T, obs_dim), act (T, N * A) from the Minari dataset; per_robot: obs (T * N,
+    D), act (T * N, A) from ``per_robot.npz``, each robot's row its own sample.
+    """
+    folder = Path(path)
+    npz = folder / "per_robot.npz"
+    if not npz.is_file():
+        raise ValueError(f"{path}: no per_robot.npz (expected a dataset folder of gcm demos)")
+    with np.load(npz, allow_pickle=False) as z:
+        per = {k: z[k] for k in z.files}
+    lengths = per["episode_lengths"].astype(np.int64)
+    check_training_seeds(per["episode_seeds"], f"{path} episode_seeds")
+    # the reset observation comes first in each episode: drop each episode's last observation
+    ends = np.cumsum(lengths + 1)
+    keep = np.ones(int(ends[-1]), dtype=bool)
+    keep[ends - 1] = False
+    episode = np.repeat(np.arange(len(lengths)), lengths)
+    if view == "per_robot":
+        obs, act = per["observations"][keep], per["actions"]
+        n = obs.shape[1]
+        return {
+            "obs": obs.reshape(-1, obs.shape[-1]).astype(np.float32),
+            "act": act.reshape(-1, act.shape[-1]).astype(np.float32),
+            "episode": np.repeat(episode, n),
+            "n_robots": n,
+            "env_id": _dataset_env(folder),
+        }
+    if view != "central":
+        raise ValueError(f"--view must be central or per_robot, got {view!r}")
+    import minari
+
+    data = minari.MinariDataset(folder / "data")
+    obs, act = [], []
+    for ep in data.iterate_episodes():
+        obs.append(np.asarray(ep.observations)[:-1])
+        act.append(np.asarray(ep.actions))
+    if [len(a) for a in act] != list(lengths):
+        raise ValueError(f"{path}: Minari episodes and per_robot.npz episode_lengths differ")
+    return {
+        "obs": np.concatenate(obs).astype(np.float32),
+        "act": np.concatenate(act).astype(np.float32),
+        "episode": episode,
+        "n_robots": per["actions"].shape[1],
+        "env_id": _dataset_env(folder),
+    }
+
+
+def _dataset_env(folder: Path) -> str:
+    """The env id the dataset was recorded in (its Minari metadata)."""
+    meta = json.loads((folder / "data" / "metadata.json").read_text())
+    if "gcm_env" in meta and "env_id" in meta["gcm_env"]:
+        return meta["gcm_env"]["env_id"]
+    spec = meta.get("env_spec")
+    return json.loads(spec)["id"] if isinstance(spec, str) else ""
+
+
+def make_net(args: Args, obs_dim: int, act_dim: int, n_robots: int):
+    """The view's network for observations of ``obs_dim`` and actions of ``act_dim``."""
+    if args.view == "central":
+        return nets.CentralMLP(obs_dim, act_dim, args.hidden)
+    own = obs_dim - nets.NEIGHBOUR_SLOT * (n_robots - 1)
+    return nets.PerRobotNet(own, act_dim, args.hidden, args.embed)
+
+
+# ----------------------------------------------------------------------------- training
+
+
+def train_one(args: Args) -> dict:
+    """One BC run; returns the summary it writes to ``eval.json``."""
+    import torch
+    from torch.utils.tensorboard import SummaryWriter
+
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "args.json", {**asdict(args), "command": command_line()})
+
+    # 1. data, split by episode
+    data = load_dataset(args.dataset, args.view)
+    n_eps = int(data["episode"].max()) + 1
+    n_val = max(1, round(args.val_fraction * n_eps)) if n_eps > 1 else 0
+    val_eps = rng.choice(n_eps, n_val, replace=False)
+    is_val = np.isin(data["episode"], val_eps)
+    x_tr, y_tr = torch.from_numpy(data["obs"][~is_val]), torch.from_numpy(data["act"][~is_val])
+    x_va, y_va = torch.from_numpy(data["obs"][is_val]), torch.from_numpy(data["act"][is_val])
+    eval_env = args.eval_env or data["env_id"]
+    eval_kwargs = yaml.safe_load(args.eval_env_kwargs) or {}
+    if not isinstance(eval_kwargs, dict):
+        raise ValueError(f"--eval-env-kwargs must be a YAML mapping, got {args.eval_env_kwargs!r}")
+
+    # 2. network and optimiser
+    net = make_net(args, x_tr.shape[1], y_tr.shape[1], data["n_robots"])
+    opt = torch.optim.Adam(net.parameters(), lr=args.learning_rate)
+    meta = {
+        "view": args.view,
+        "method": f"bc-{args.view}",
+        "env_id": eval_env,
+        "dataset": args.dataset,
+        "seed": args.seed,
+        "command": command_line(),
+    }
+    writer = SummaryWriter(str(out / "tb"))
+    curve: list[dict] = []
+    best = float("inf")
+    steps_per_epoch = max(1, len(x_tr) // args.batch_size)
+    t0 = time.perf_counter()
+    progress = _bar(args.epochs, f"bc {args.view} seed {args.seed}")
+
+    # 3. epochs of minibatch regression
+    for epoch in range(1, args.epochs + 1):
+        net.train()
+        order = torch.from_numpy(rng.permutation(len(x_tr)))
+        total = 0.0
+        for k in range(steps_per_epoch):
+            idx = order[k * args.batch_size : (k + 1) * args.batch_size]
+            pred = net.raw(x_tr[idx])
+            loss = torch.mean((pred - y_tr[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item()
+        net.eval()
+        with torch.no_grad():
+            val = float(torch.mean((net(x_va) - y_va) ** 2)) if len(x_va) else total
+        writer.add_scalar("loss/train", total / steps_per_epoch, epoch)
+        writer.add_scalar("loss/val", val, epoch)
+        if val < best:
+            best = val
+            nets.save_policy_file(out / "policy.pt", net, {**meta, "epoch": epoch})
+        point = {"epoch": epoch, "train_loss": total / steps_per_epoch, "val_loss": val}
+        point["train_s"] = time.perf_counter() - t0
+        if args.eval_every and epoch % args.eval_every == 0 and epoch < args.epochs:
+            seeds = VALIDATION_SEEDS[: args.curve_episodes]
+            s = evaluate(str(out / "policy.pt"), eval_env, seeds, eval_kwargs)["summary"]
+            point["success_rate"] = s["success_rate"]
+            writer.add_scalar("eval/success_rate", s["success_rate"], epoch)
+        curve.append(point)
+        progress(epoch, val)
+    train_s = time.perf_counter() - t0
+
+    # 4. final evaluation of the saved (best validation) policy
+    result = evaluate(
+        str(out / "policy.pt"), eval_env, VALIDATION_SEEDS[: args.eval_episodes], eval_kwargs
+    )
+    summary = {
+        **result["summary"],
+        "method": meta["method"],
+        "seed": args.seed,
+        "train_s": train_s,
+        "epochs": args.epochs,
+        "samples": len(x_tr),
+        "best_val_loss": best,
+        "eval_env": eval_env,
+    }
+    writer.add_scalar("eval/success_rate", summary["success_rate"], args.epochs)
+    writer.close()
+    curve[-1]["success_rate"] = summary["success_rate"]
+    write_json(out / "curve.json", curve)
+    write_json(out / "eval.json", {"summary": summary, "episodes": result["episodes"]})
+    return summary
+
+
+def _bar(total: int, desc: str):
+    """A tqdm bar on a terminal (epoch, validation loss); silent otherwise."""
+    if not sys.stderr.isatty():
+        return lambda epoch, val: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="epoch")
+
+    def update(epoch: int, val: float) -> None:
+        bar.update(1)
+        bar.set_postfix(val_loss=f"{val:.4f}")
+        if epoch == total:
+            bar.close()
+
+    return update
+
+
+def main(argv: list[str] | None = None) -> None:
+    args, runner = parse_args(Args, __doc__.split("\n\n")[0], argv)
+    for summary in run_seeds(train_one, args, runner):
+        print(json.dumps(summary))
+
+
+if __name__ == "__main__":
+    main()
