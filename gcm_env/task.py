@@ -3,23 +3,50 @@
 Every adapter (the Gymnasium env, the PettingZoo env, the native vector env) uses this one
 module, and every function here is batch-first: a :class:`~gcm_env.world.WorldState` whose arrays
 lead with a batch shape ``*b`` (``()`` for one fleet, ``(B,)`` for a batch) gives results with
-the same leading shape.
+the same leading shape. The per-episode memory of the task (goal distance before the step, the
+progress scale, the shaping potential, whether ``lambda2`` has stayed above ``lambda2_min``) is
+an :class:`EpisodeTrack` the adapters keep and the task updates.
 
-Reward of one step (all weights in :class:`TaskConfig`)::
+Reward of one step (all weights in :class:`TaskConfig`; ``H = horizon`` or 1, ``S`` the progress
+scale, 1 m or the episode's initial goal distance, ``A = action_dim`` or 1)::
 
-    r = - w_cost * c(lambda2) / c_max                       # GCM cost, in [-w_cost, 0)
-        + w_progress * (d_prev - d)                         # d: mean robot-to-goal distance, m
-        - w_action * mean_i |a_i|^2                         # a_i: robot i's command in [-1, 1]
+    r = - (w_cost / H) * c(lambda2) / c_max                 # GCM cost, in [-w_cost / H, 0)
+        + w_progress * (d_prev - d) / S                     # d: mean robot-to-goal distance, m
+        - (w_action / H) * mean_i |a_i|^2 / A               # a_i: robot i's command in [-1, 1]
+        + phi(s) - phi(s_prev)                              # bounds-margin shaping, phi <= 0
         + success_bonus * [success] - violation_penalty * [violation]
 
+``phi(s) = -w_margin * mean_i max(0, 1 - b_i / bounds_margin)^2`` with ``b_i`` robot i's distance
+to the nearest face of the bounds box: potential-based shaping (Ng et al., ICML 1999), so it pushes
+away from the walls before they are hit, sums to ``phi(s_T) - phi(s_0)`` in ``[-w_margin,
+w_margin]`` over any episode and leaves the optimal policies unchanged.
+
+**Reward bound** (v1 configuration :meth:`TaskConfig.v1`: progress scaled by the initial goal
+distance ``S = max(d_0, goal_tolerance)``, living terms divided by ``H``, episodes of at most ``H``
+steps). Over one episode the progress sums to at most ``w_progress`` and (on success) at least
+``-w_progress``, the living terms to ``[-(w_cost + w_action), 0]``, the shaping to ``[-w_margin,
+w_margin]``. Hence, whatever the start:
+
+* every successful episode returns more than every unsuccessful one when
+  ``success_bonus > 2 w_progress + w_cost + w_action + 2 w_margin``;
+* a violation returns less than 0 and less than hovering for the whole horizon (which returns at
+  least ``-(w_cost + w_action)``) when ``violation_penalty > w_progress + w_margin + w_cost +
+  w_action``: no progress pays for the violation it led to.
+
+:meth:`TaskConfig.reward_bound_holds` checks both; the v1 defaults give 50 > 27.1 and 25 > 16.1.
+
 An episode terminates on a **violation** of a hard requirement of the GCM model (gcm-model.md,
-section 2): a robot within ``d_m`` of an obstacle (``"obstacle"``), two robots inside each
-other's alpha cylinder, i.e. closer than ``dxy_min`` horizontally and ``dz_min`` vertically
-(``"robot_collision"``), or a robot out of the bounds (``"out_of_bounds"``); optionally also when
-``lambda2 < lambda2_min`` (``"low_connectivity"``, off by default); and on **success**, every
-robot within ``goal_tolerance`` of its goal position (``"success"``; yaw is not scored). A
-violation takes precedence over success in the same step. Truncation is left to the caller's
-time limit.
+section 2), as the model itself defines it (:meth:`~gcm_env.connectivity.GCMModel.violations`): a
+robot within ``d_m`` of an obstacle (``"obstacle"``), two robots inside each other's alpha
+cylinder, i.e. ``dxy <= dxy_min`` and ``|dz| <= dz_min`` (``"robot_collision"``), or a robot out of
+the bounds (``"out_of_bounds"``); optionally also when ``lambda2 < lambda2_min``
+(``"low_connectivity"``, off by default); and when every robot is within ``goal_tolerance`` of its
+goal position (yaw is not scored): ``"success"``, or, with ``success_needs_connectivity`` (v1) and
+some earlier step below ``lambda2_min``, ``"goal_without_connectivity"`` (no bonus, no penalty). A
+violation takes precedence over the goal in the same step. Truncation is left to the caller's
+time limit. ``info["cost"]`` is, with ``safety_cost_info`` (v1), the Safety-Gymnasium constraint
+cost of the step: 1.0 when ``lambda2 < lambda2_min``, else 0.0 (the GCM cost is then in
+``info["gcm_cost"]``; v0 keeps the GCM cost under ``"cost"``).
 """
 
 from __future__ import annotations
@@ -36,6 +63,7 @@ from gcm_env.world import WorldState
 
 __all__ = [
     "CAUSES",
+    "EpisodeTrack",
     "Outcome",
     "Task",
     "TaskConfig",
@@ -50,6 +78,7 @@ CAUSES: tuple[str, ...] = (
     "out_of_bounds",
     "low_connectivity",
     "success",
+    "goal_without_connectivity",
 )
 _SUCCESS = 5
 _CAUSE_ARRAY = np.array(CAUSES, dtype=object)
@@ -70,23 +99,27 @@ def _clean(x):
 
 @njit(cache=True)
 def _score_kernel(
-    q, goal, clearance, in_cylinder, in_bounds, lambda2, cost, action, prev_d, prm,
-    reward, cause, terminated, success, goal_distance,
+    q, goal, near_obstacle, in_cylinder, in_bounds, lambda2, cost, action, lo, hi, prm,
+    prev_d, scale, phi, connected, reward, cause, terminated, success, goal_distance, low,
 ):  # fmt: skip
-    """Violations, success, goal distance and reward of M fleets (see Task.outcome).
+    """Violations, success, goal distance and reward of M fleets (see Task.outcome); updates
+    the episode memory prev_d, phi and connected in place.
 
-    prm: (d_m, lambda2_min, terminate_on_low_lambda2, goal_tolerance, w_cost / c_max,
-    w_progress, w_action, success_bonus, violation_penalty).
+    prm: (lambda2_min, terminate_on_low_lambda2, goal_tolerance, w_cost / (H c_max),
+    w_progress, w_action / (H A), success_bonus, violation_penalty, success_needs_connectivity,
+    bounds_margin, w_margin).
     """
-    d_m, lam_min, low_on, tol = prm[0], prm[1], prm[2] > 0.5, prm[3]
+    lam_min, low_on, tol = prm[0], prm[1] > 0.5, prm[2]
+    need_conn, margin, w_margin = prm[8] > 0.5, prm[9], prm[10]
     m_count, n = q.shape[0], q.shape[1]
     for m in range(m_count):
         obstacle = robot = out = False
         all_in = True
         d_sum = 0.0
         a2 = 0.0
+        pen = 0.0
         for i in range(n):
-            obstacle |= clearance[m, i] <= d_m
+            obstacle |= near_obstacle[m, i]
             robot |= in_cylinder[m, i]
             out |= not in_bounds[m, i]
             dx = q[m, i, 0] - goal[i, 0]
@@ -98,7 +131,14 @@ def _score_kernel(
             for k in range(action.shape[2]):
                 ak = min(max(action[m, i, k], -1.0), 1.0)
                 a2 += ak * ak
-        low = low_on and lambda2[m] < lam_min
+            if margin > 0.0:
+                b = math.inf
+                for a in range(3):
+                    b = min(b, q[m, i, a] - lo[a], hi[a] - q[m, i, a])
+                x = max(0.0, 1.0 - b / margin)
+                pen += min(x, 1.0) ** 2
+        low[m] = lambda2[m] < lam_min
+        connected[m] &= not low[m]
         c = 0
         if obstacle:
             c = 1
@@ -106,20 +146,29 @@ def _score_kernel(
             c = 2
         elif out:
             c = 3
-        elif low:
+        elif low_on and low[m]:
             c = 4
         elif all_in:
-            c = 5
+            c = 6 if need_conn and not connected[m] else 5
         cause[m] = c
         terminated[m] = c != 0
         success[m] = c == 5
         goal_distance[m] = d_sum / n
-        r = -prm[4] * cost[m] + prm[5] * (prev_d[m] - goal_distance[m]) - prm[6] * a2 / n
+        new_phi = -w_margin * pen / n
+        r = (
+            -prm[3] * cost[m]
+            + prm[4] * (prev_d[m] - goal_distance[m]) / scale[m]
+            - prm[5] * a2 / n
+            + new_phi
+            - phi[m]
+        )
         if c == 5:
-            r += prm[7]
-        elif c != 0:
-            r -= prm[8]
+            r += prm[6]
+        elif c != 0 and c != 6:
+            r -= prm[7]
         reward[m] = r
+        prev_d[m] = goal_distance[m]
+        phi[m] = new_phi
 
 
 @njit(cache=True)
@@ -203,12 +252,18 @@ def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range,
 class TaskConfig:
     """Reward weights, termination rules and sensor settings of the task.
 
+    ``TaskConfig()`` is the v0 task (the ``-v0`` ids), :meth:`TaskConfig.v1` the learnable v1
+    task (the ``-v1`` ids); see the module docstring for the reward and its bound.
+
     Attributes:
-        w_cost: weight of the GCM cost term ``-c(lambda2)/c_max`` (per step).
-        w_progress: weight of the progress term, reward per metre of decrease of the mean
-            robot-to-goal distance (per step).
+        w_cost: weight of the GCM cost term ``-c(lambda2)/c_max`` (per step, or per ``horizon``
+            steps when ``horizon`` is set).
+        w_progress: weight of the progress term, reward per unit decrease of the mean
+            robot-to-goal distance (metres, or fractions of the initial distance, see
+            ``progress_scale``).
         w_action: weight of the action penalty ``mean_i |a_i|^2`` (per step; ``a_i`` is robot
-            i's command in [-1, 1], so the penalty is at most ``action_dim * w_action``).
+            i's command in [-1, 1], so the penalty is at most ``action_dim * w_action``; with
+            ``horizon`` set, divided by ``horizon * action_dim``, at most ``w_action / horizon``).
         success_bonus: reward added on the step that reaches the goal formation.
         violation_penalty: reward subtracted on the step that violates a hard requirement
             (or, if ``terminate_on_low_lambda2``, drops below ``lambda2_min``).
@@ -219,6 +274,21 @@ class TaskConfig:
         rays_see_bounds: whether the range sensor also sees the walls of the bounds box.
         neighbour_range: radius within which a robot observes another (per-robot observations),
             m; None means the scenario's communication range ``D``.
+        progress_scale: ``"metre"`` (v0: reward per metre) or ``"start_distance"`` (v1: per
+            fraction of the episode's initial mean goal distance, at least ``goal_tolerance``,
+            so an episode's progress sums to at most ``w_progress`` from any start).
+        horizon: steps over which ``w_cost`` and ``w_action`` are spread (None: per step, v0);
+            the reward bound needs episodes of at most ``horizon`` steps.
+        success_needs_connectivity: success also needs ``lambda2 >= lambda2_min`` at every
+            step of the episode; reaching the goal otherwise ends the episode as
+            ``"goal_without_connectivity"`` (v1).
+        bounds_margin: distance to the bounds' faces, m, below which the shaping potential
+            falls (0: no shaping).
+        w_margin: depth of the shaping potential (its total over an episode lies in
+            ``[-w_margin, w_margin]``).
+        safety_cost_info: ``info["cost"]`` is the constraint cost, 1.0 when ``lambda2 <
+            lambda2_min`` else 0.0 (Safety-Gymnasium convention, v1); False keeps the GCM cost
+            ``c(lambda2)`` there (v0). The GCM cost is always in ``info["gcm_cost"]``.
     """
 
     w_cost: float = 1.0
@@ -231,9 +301,53 @@ class TaskConfig:
     ray_range: float = 2.0
     rays_see_bounds: bool = True
     neighbour_range: float | None = None
+    progress_scale: str = "metre"
+    horizon: int | None = None
+    success_needs_connectivity: bool = False
+    bounds_margin: float = 0.0
+    w_margin: float = 0.0
+    safety_cost_info: bool = False
+
+    @classmethod
+    def v1(cls, horizon: int = 1000, **overrides) -> TaskConfig:
+        """The learnable task of the ``-v1`` ids, for episodes of at most ``horizon`` steps."""
+        values = dict(
+            w_cost=5.0,
+            w_progress=10.0,
+            w_action=0.1,
+            success_bonus=50.0,
+            violation_penalty=25.0,
+            progress_scale="start_distance",
+            horizon=int(horizon),
+            success_needs_connectivity=True,
+            bounds_margin=0.3,
+            w_margin=1.0,
+            safety_cost_info=True,
+        )
+        values.update(overrides)
+        return cls(**values)
+
+    def reward_bound_holds(self) -> bool:
+        """Whether the module docstring's two bounds hold for these weights (they need
+        ``progress_scale="start_distance"`` and a ``horizon``)."""
+        if self.progress_scale != "start_distance" or self.horizon is None:
+            return False
+        living = self.w_cost + self.w_action
+        return (
+            self.success_bonus > 2 * self.w_progress + living + 2 * self.w_margin
+            and self.violation_penalty > self.w_progress + self.w_margin + living
+        )
 
     def __post_init__(self) -> None:
-        for name in ("w_cost", "w_progress", "w_action", "success_bonus", "violation_penalty"):
+        for name in (
+            "w_cost",
+            "w_progress",
+            "w_action",
+            "success_bonus",
+            "violation_penalty",
+            "bounds_margin",
+            "w_margin",
+        ):
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0:
                 raise ValueError(f"TaskConfig.{name} must be finite and >= 0, got {v!r}")
@@ -244,6 +358,32 @@ class TaskConfig:
         r = self.neighbour_range
         if r is not None and not (np.isfinite(r) and r > 0):
             raise ValueError(f"TaskConfig.neighbour_range must be > 0 or None, got {r!r}")
+        if self.progress_scale not in ("metre", "start_distance"):
+            raise ValueError(
+                "TaskConfig.progress_scale must be 'metre' or 'start_distance', got "
+                f"{self.progress_scale!r}"
+            )
+        h = self.horizon
+        if h is not None and (isinstance(h, bool) or int(h) != h or h < 1):
+            raise ValueError(f"TaskConfig.horizon must be an integer >= 1 or None, got {h!r}")
+
+
+@dataclass
+class EpisodeTrack:
+    """What the task remembers of each episode; arrays of the batch shape ``*b``, updated in
+    place by :meth:`Task.outcome` (rows of a batch are restarted by :meth:`Task.begin`).
+
+    Attributes:
+        goal_distance: mean goal distance after the last step, m.
+        scale: the progress divisor (1 m, or the initial goal distance).
+        potential: the bounds-margin shaping potential of the last state.
+        connected: ``lambda2 >= lambda2_min`` at every state of the episode so far.
+    """
+
+    goal_distance: np.ndarray
+    scale: np.ndarray
+    potential: np.ndarray
+    connected: np.ndarray
 
 
 @dataclass
@@ -256,6 +396,8 @@ class Outcome:
         cause: (*b,) int8 index into :data:`CAUSES` (0: not terminated).
         success: (*b,) bool, every robot within the goal tolerance (and no violation).
         goal_distance: (*b,) mean robot-to-goal distance after the step, m.
+        low_connectivity: (*b,) bool, ``lambda2 < lambda2_min`` after the step (the constraint
+            cost).
     """
 
     reward: np.ndarray
@@ -263,6 +405,7 @@ class Outcome:
     cause: np.ndarray
     success: np.ndarray
     goal_distance: np.ndarray
+    low_connectivity: np.ndarray
 
 
 class Task:
@@ -273,6 +416,7 @@ class Task:
         config: weights and rules (defaults: :class:`TaskConfig`).
         v_max: the dynamics' speed scale, m/s (velocities are divided by it).
         n_rays: number R of range readings per robot.
+        action_dim: command components per robot (normalises the v1 action penalty).
 
     Attributes:
         obs_dim: length of the centralised observation (see :meth:`observe`).
@@ -286,6 +430,7 @@ class Task:
         *,
         v_max: float = 1.0,
         n_rays: int = 14,
+        action_dim: int = 4,
     ) -> None:
         self.scenario = scenario
         self.config = config if config is not None else TaskConfig()
@@ -300,20 +445,25 @@ class Task:
         )
         self._goal = np.array(scenario.goal[:, :3], dtype=np.float64)
         cfg = self.config
+        h = float(cfg.horizon) if cfg.horizon is not None else 1.0
+        a_norm = float(action_dim) if cfg.horizon is not None else 1.0
         self._score_params = np.array(
             [
-                gcm.d_m,
                 gcm.lambda2_min,
                 1.0 if cfg.terminate_on_low_lambda2 else 0.0,
                 cfg.goal_tolerance,
-                cfg.w_cost / gcm.c_max,
+                cfg.w_cost / (h * gcm.c_max),
                 cfg.w_progress,
-                cfg.w_action,
+                cfg.w_action / (h * a_norm),
                 cfg.success_bonus,
                 cfg.violation_penalty,
+                1.0 if cfg.success_needs_connectivity else 0.0,
+                cfg.bounds_margin,
+                cfg.w_margin,
             ]
         )
         self._lo = scenario.bounds.lo
+        self._hi = scenario.bounds.hi
         self._inv_extent = 1.0 / scenario.bounds.extent
         n_pairs = n * (n - 1) // 2
         r = self.n_rays
@@ -454,14 +604,46 @@ class Task:
         """Mean distance (*b,) of the robots to their goal positions, m."""
         return np.linalg.norm(s.q[..., :3] - self._goal, axis=-1).mean(axis=-1)
 
-    def outcome(self, s: WorldState, action: np.ndarray, prev_goal_distance) -> Outcome:
-        """Reward and termination of the step that led to ``s``.
+    def begin(
+        self, s: WorldState, track: EpisodeTrack | None = None, mask: np.ndarray | None = None
+    ) -> EpisodeTrack:
+        """Start the episode memory at the reset state ``s`` (every row, or those of ``mask``
+        (*b,) bool, into ``track``); returns the track."""
+        d = np.array(self.goal_distance(s), dtype=np.float64)
+        if self.config.progress_scale == "start_distance":
+            scale = np.maximum(d, self.config.goal_tolerance)
+        else:
+            scale = np.ones_like(d)
+        fresh = EpisodeTrack(
+            goal_distance=d,
+            scale=np.array(scale, dtype=np.float64),
+            potential=np.array(self.potential(s), dtype=np.float64),
+            connected=np.array(s.lambda2 >= self.lambda2_min, dtype=np.bool_),
+        )
+        if track is None or mask is None:
+            return fresh
+        for name in ("goal_distance", "scale", "potential", "connected"):
+            getattr(track, name)[mask] = getattr(fresh, name)[mask]
+        return track
+
+    def potential(self, s: WorldState) -> np.ndarray:
+        """The bounds-margin shaping potential ``phi`` (*b,) of a state (0 without a margin)."""
+        cfg = self.config
+        if cfg.bounds_margin <= 0:
+            return np.zeros(s.q.shape[:-2])
+        p = s.q[..., :3]
+        gap = np.minimum(p - self._lo, self._hi - p).min(axis=-1)
+        x = np.clip(1.0 - gap / cfg.bounds_margin, 0.0, 1.0)
+        return -cfg.w_margin * np.square(x).mean(axis=-1)
+
+    def outcome(self, s: WorldState, action: np.ndarray, track: EpisodeTrack) -> Outcome:
+        """Reward and termination of the step that led to ``s``; updates ``track``.
 
         Args:
             s: the state after the step.
             action: (*b, N, action_dim) the commands of the step (clipped to [-1, 1] here, as
                 the dynamics clip them).
-            prev_goal_distance: (*b,) mean goal distance before the step, m.
+            track: the episode memory (from :meth:`begin`), updated in place.
         """
         b = s.q.shape[:-2]
         n = self.n_robots
@@ -471,22 +653,29 @@ class Task:
         terminated = np.empty(m, dtype=np.bool_)
         success = np.empty(m, dtype=np.bool_)
         d = np.empty(m)
+        low = np.empty(m, dtype=np.bool_)
         _score_kernel(
             s.q.reshape(m, n, 4),
             self._goal,
-            s.clearance.reshape(m, n),
+            s.near_obstacle.reshape(m, n),
             s.in_cylinder.reshape(m, n),
             s.in_bounds.reshape(m, n),
             s.lambda2.reshape(m),
             s.cost.reshape(m),
             np.asarray(action, dtype=np.float64).reshape(m, n, -1),
-            np.asarray(prev_goal_distance, dtype=np.float64).reshape(m),
+            self._lo,
+            self._hi,
             self._score_params,
+            track.goal_distance.reshape(m),
+            track.scale.reshape(m),
+            track.potential.reshape(m),
+            track.connected.reshape(m),
             reward,
             cause,
             terminated,
             success,
             d,
+            low,
         )
         return Outcome(
             reward=reward.reshape(b),
@@ -494,23 +683,29 @@ class Task:
             cause=cause.reshape(b),
             success=success.reshape(b),
             goal_distance=d.reshape(b),
+            low_connectivity=low.reshape(b),
         )
 
     def info(self, s: WorldState, out: Outcome | None = None) -> dict[str, object]:
         """The info entries of a state (after a reset: ``out`` None) or a step.
 
-        Keys: ``lambda2``, ``cost``, ``adjacency`` (N, N), ``alpha`` (N,), ``min_clearance``
-        (m, the smallest robot-obstacle distance; inf without obstacles), ``goal_distance``
-        (m), ``is_success`` (bool) and ``termination_cause`` (one of :data:`CAUSES`, ``""``
-        while running). For one fleet (batch shape ``()``) scalars are Python numbers and the
-        cause a str; for a batch every entry is an array with the leading batch shape (the
-        causes an object array of str). The arrays are the state's own (fresh every step).
+        Keys: ``lambda2``, ``cost`` (the GCM cost ``c(lambda2)``, or with ``safety_cost_info``
+        the constraint cost: 1.0 when ``lambda2 < lambda2_min``, else 0.0), ``gcm_cost``
+        (``c(lambda2)``), ``adjacency`` (N, N), ``alpha`` (N,), ``min_clearance`` (m, the
+        smallest robot-obstacle distance; inf without obstacles), ``goal_distance`` (m),
+        ``is_success`` (bool) and ``termination_cause`` (one of :data:`CAUSES`, ``""`` while
+        running). For one fleet (batch shape ``()``) scalars are Python numbers and the cause
+        a str; for a batch every entry is an array with the leading batch shape (the causes an
+        object array of str). The arrays are the state's own (fresh every step).
         """
+        safety = self.config.safety_cost_info
         if s.lambda2.ndim == 0:
             cause = int(out.cause) if out is not None else 0
+            gcm_cost = float(s.cost)
             return {
                 "lambda2": float(s.lambda2),
-                "cost": float(s.cost),
+                "cost": float(s.lambda2 < self.lambda2_min) if safety else gcm_cost,
+                "gcm_cost": gcm_cost,
                 "adjacency": s.adjacency,
                 "alpha": s.alpha,
                 "min_clearance": float(s.clearance.min()),
@@ -524,7 +719,8 @@ class Task:
         cause = out.cause if out is not None else np.zeros(b, dtype=np.int8)
         return {
             "lambda2": s.lambda2,
-            "cost": s.cost,
+            "cost": (s.lambda2 < self.lambda2_min).astype(np.float64) if safety else s.cost,
+            "gcm_cost": s.cost,
             "adjacency": s.adjacency,
             "alpha": s.alpha,
             "min_clearance": s.clearance.min(axis=-1),

@@ -28,14 +28,12 @@ __all__ = ["World", "WorldState", "default_ray_directions"]
 
 
 @njit(cache=True)
-def _pair_kernel(pos, lo, hi, dxy_min, dz_min, offsets, distances, in_cylinder, in_bounds):
-    """Pairwise offsets and distances, alpha-cylinder and bounds flags of fleets pos (M, N, 3+)
-    (only the first three columns are read)."""
+def _pair_kernel(pos, offsets, distances):
+    """Pairwise offsets and distances of fleets pos (M, N, 3+) (only the first three columns
+    are read)."""
     m_count, n = pos.shape[0], pos.shape[1]
-    dxy2_min = dxy_min * dxy_min
     for m in range(m_count):
         for i in range(n):
-            inside = False
             for j in range(n):
                 ox = pos[m, j, 0] - pos[m, i, 0]
                 oy = pos[m, j, 1] - pos[m, i, 1]
@@ -43,16 +41,7 @@ def _pair_kernel(pos, lo, hi, dxy_min, dz_min, offsets, distances, in_cylinder, 
                 offsets[m, i, j, 0] = ox
                 offsets[m, i, j, 1] = oy
                 offsets[m, i, j, 2] = oz
-                dxy2 = ox * ox + oy * oy
-                distances[m, i, j] = math.sqrt(dxy2 + oz * oz)
-                if j != i and dxy2 < dxy2_min and abs(oz) < dz_min:
-                    inside = True
-            in_cylinder[m, i] = inside
-            ok = True
-            for a in range(3):
-                if pos[m, i, a] < lo[a] or pos[m, i, a] > hi[a]:
-                    ok = False
-            in_bounds[m, i] = ok
+                distances[m, i, j] = math.sqrt(ox * ox + oy * oy + oz * oz)
 
 
 @njit(cache=True)
@@ -108,7 +97,10 @@ class WorldState:
         clearance: (*b, N) distance of each robot to the nearest obstacle, m (inf if none).
         in_bounds: (*b, N) bool, robot inside the scenario bounds.
         in_cylinder: (*b, N) bool, robot inside another robot's alpha cylinder (horizontal
-            distance < dxy_min and vertical distance < dz_min).
+            distance <= dxy_min and vertical distance <= dz_min).
+        near_obstacle: (*b, N) bool, robot within d_m of an obstacle. These three flags are
+            the GCM model's own (:meth:`~gcm_env.connectivity.GCMModel.violations`): a robot
+            is flagged exactly where the model makes its alpha_i zero.
         offsets: (*b, N, N, 3) ``offsets[..., i, j, :] = p_j - p_i``, m.
         distances: (*b, N, N) ``|p_j - p_i|``, m.
         rays: (*b, N, R) range readings, m, in [0, ray_range] (obstacles and bounds walls),
@@ -125,6 +117,7 @@ class WorldState:
     clearance: np.ndarray
     in_bounds: np.ndarray
     in_cylinder: np.ndarray
+    near_obstacle: np.ndarray
     offsets: np.ndarray
     distances: np.ndarray
     rays: np.ndarray | None
@@ -176,10 +169,6 @@ class World:
             if not np.allclose(norm, 1.0, atol=1e-9):
                 raise ValueError(f"ray_directions must be unit vectors, norms {norm}")
             self.ray_directions = d
-        p = self.scenario.gcm
-        self._dxy_min = p.dxy_min
-        self._dz_min = p.dz_min
-        self._eye = np.eye(n, dtype=bool)
         self._lo = scenario.bounds.lo
         self._hi = scenario.bounds.hi
 
@@ -212,22 +201,11 @@ class World:
             yaw_rate = np.zeros(q.shape[:-1])
         pos = np.ascontiguousarray(q[..., :3])
         ev = self.model.evaluate(pos)
+        near_obstacle, in_cylinder, outside = self.model.violations(pos)
         b, n = q.shape[:-2], q.shape[-2]
         offsets = np.empty(b + (n, n, 3))
         distances = np.empty(b + (n, n))
-        in_cylinder = np.empty(b + (n,), dtype=bool)
-        in_bounds = np.empty(b + (n,), dtype=bool)
-        _pair_kernel(
-            q.reshape(-1, n, 4),
-            self._lo,
-            self._hi,
-            self._dxy_min,
-            self._dz_min,
-            offsets.reshape(-1, n, n, 3),
-            distances.reshape(-1, n, n),
-            in_cylinder.reshape(-1, n),
-            in_bounds.reshape(-1, n),
-        )
+        _pair_kernel(q.reshape(-1, n, 4), offsets.reshape(-1, n, n, 3), distances.reshape(-1, n, n))
         return WorldState(
             q=q,
             velocity=velocity,
@@ -237,8 +215,9 @@ class World:
             adjacency=np.asarray(ev.adjacency),
             alpha=np.asarray(ev.alpha),
             clearance=self.field.min_clearance(pos),
-            in_bounds=in_bounds,
+            in_bounds=~outside,
             in_cylinder=in_cylinder,
+            near_obstacle=near_obstacle,
             offsets=offsets,
             distances=distances,
             rays=self._rays(pos) if self.ray_directions is not None else None,
@@ -262,21 +241,12 @@ class World:
         return rays
 
     def is_admissible(self, q: np.ndarray) -> bool:
-        """Whether one fleet configuration ``q`` (N, 4) breaks no hard constraint: every robot
-        in bounds, farther than ``d_m`` from every obstacle, outside the others' alpha
-        cylinders, and ``lambda2 >= lambda2_min`` (the GCM validity)."""
-        q = np.asarray(q, dtype=np.float64)
-        pos = q[:, :3]
-        if not np.all((pos >= self._lo) & (pos <= self._hi)):
-            return False
-        if self.field.n_obstacles and np.any(
-            self.field.min_clearance(pos) <= self.scenario.gcm.d_m
-        ):
-            return False
-        off = pos[None, :, :] - pos[:, None, :]
-        inside = (np.square(off[..., 0]) + np.square(off[..., 1]) < self._dxy_min**2) & (
-            np.abs(off[..., 2]) < self._dz_min
-        )
-        if np.any(inside & ~self._eye):
-            return False
-        return bool(self.model.is_valid(q))
+        """Whether one fleet configuration ``q`` (N, 4) is a valid GCM configuration: every
+        robot in bounds, farther than ``d_m`` from every obstacle, outside the others' alpha
+        cylinders, and ``lambda2 >= lambda2_min`` (the model's own test)."""
+        return bool(self.model.is_valid(np.asarray(q, dtype=np.float64)))
+
+    def explain_invalid(self, q: np.ndarray) -> str | None:
+        """Which requirement one configuration ``q`` (N, 4) breaks (robot, obstacle, pair or
+        lambda2), or None when it is valid (the model's message)."""
+        return self.model.explain_invalid(np.asarray(q, dtype=np.float64))

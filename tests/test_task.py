@@ -12,9 +12,18 @@ from gcm_env.task import CAUSES, TaskConfig
 ZERO = np.zeros(16, dtype=np.float32)
 
 
+def place(env: GCMEnv, q: np.ndarray) -> None:
+    """Put a reset env's fleet at ``q`` at rest, valid or not (the reset option refuses an
+    invalid start), and restart the task's episode memory there."""
+    sim = env.sim
+    sim.state = sim.world.reset(np.asarray(q, dtype=np.float64))
+    sim.track = sim.task.begin(sim.state)
+
+
 def _first_step(scenario: str, q: np.ndarray, **kw):
     env = GCMEnv(scenario, **kw)
-    env.reset(seed=0, options={"start": q})
+    env.reset(seed=0)
+    place(env, q)
     return env.step(ZERO)
 
 
@@ -141,4 +150,5 @@ def test_causes_are_documented_strings():
         "out_of_bounds",
         "low_connectivity",
         "success",
+        "goal_without_connectivity",
     }

@@ -5,6 +5,8 @@
   robot.
 * :class:`~gcm_env.envs.vector_env.GCMVectorEnv`: ``gymnasium.vector.VectorEnv`` stepping many
   kinematic fleets at once.
+* :class:`~gcm_env.envs.sb3_vec_env.GCMSB3VecEnv`: Stable-Baselines3 ``VecEnv`` over it.
+* :class:`~gcm_env.envs.curriculum.StartCurriculum`: starts along a reference path.
 
 The classes load on first use, so importing this package stays cheap.
 """
@@ -16,16 +18,28 @@ from typing import TYPE_CHECKING, Any
 from gcm_env.envs.registration import ENV_IDS, register_envs
 
 if TYPE_CHECKING:
+    from gcm_env.envs.curriculum import StartCurriculum
     from gcm_env.envs.gym_env import GCMEnv
     from gcm_env.envs.parallel_env import GCMParallelEnv
+    from gcm_env.envs.sb3_vec_env import GCMSB3VecEnv
     from gcm_env.envs.vector_env import GCMVectorEnv
 
-__all__ = ["ENV_IDS", "GCMEnv", "GCMParallelEnv", "GCMVectorEnv", "register_envs"]
+__all__ = [
+    "ENV_IDS",
+    "GCMEnv",
+    "GCMParallelEnv",
+    "GCMSB3VecEnv",
+    "GCMVectorEnv",
+    "StartCurriculum",
+    "register_envs",
+]
 
 _LAZY = {
     "GCMEnv": "gcm_env.envs.gym_env",
     "GCMParallelEnv": "gcm_env.envs.parallel_env",
     "GCMVectorEnv": "gcm_env.envs.vector_env",
+    "GCMSB3VecEnv": "gcm_env.envs.sb3_vec_env",
+    "StartCurriculum": "gcm_env.envs.curriculum",
 }
 
 

@@ -17,15 +17,18 @@ from typing import Any
 import numpy as np
 
 from gcm_env.dynamics.base import check_action
+from gcm_env.envs.curriculum import StartCurriculum
 from gcm_env.scenario import Scenario, load_scenario
-from gcm_env.task import Outcome, Task, TaskConfig, sample_start
+from gcm_env.task import EpisodeTrack, Outcome, Task, TaskConfig, sample_start
 from gcm_env.world import World, WorldState, default_ray_directions
 
 __all__ = [
     "DYNAMICS",
     "FleetSim",
     "check_render_mode",
+    "check_start",
     "check_start_noise",
+    "draw_start",
     "first_sim",
     "fleet_sim_kwargs",
     "make_renderer",
@@ -51,19 +54,31 @@ def resolve_scenario(scenario: ScenarioLike) -> Scenario:
     return load_scenario(scenario)
 
 
-def resolve_task_config(config: TaskConfig | Mapping[str, Any] | None) -> TaskConfig:
-    """A :class:`TaskConfig` from itself, a mapping of its fields (strict keys) or None."""
-    if config is None:
-        return TaskConfig()
+def resolve_task_config(
+    config: TaskConfig | Mapping[str, Any] | None,
+    task_version: int = 0,
+    horizon: int | None = None,
+) -> TaskConfig:
+    """A :class:`TaskConfig` from itself, or the version's defaults (v0: ``TaskConfig()``, v1:
+    ``TaskConfig.v1(horizon)``) overlaid with a mapping of its fields (strict keys)."""
     if isinstance(config, TaskConfig):
         return config
-    if isinstance(config, Mapping):
-        known = {f.name for f in fields(TaskConfig)}
-        unknown = sorted(set(config) - known)
-        if unknown:
-            raise ValueError(f"task_config: unknown keys {unknown}; known: {sorted(known)}")
-        return TaskConfig(**config)
-    raise TypeError(f"task_config must be a TaskConfig, a dict or None, got {type(config)}")
+    if task_version not in (0, 1):
+        raise ValueError(f"task_version must be 0 or 1, got {task_version!r}")
+    if task_version == 1:
+        base = dict(horizon=1000 if horizon is None else int(horizon))
+    else:
+        base = {} if horizon is None else dict(horizon=int(horizon))
+    if config is None:
+        config = {}
+    if not isinstance(config, Mapping):
+        raise TypeError(f"task_config must be a TaskConfig, a dict or None, got {type(config)}")
+    known = {f.name for f in fields(TaskConfig)}
+    unknown = sorted(set(config) - known)
+    if unknown:
+        raise ValueError(f"task_config: unknown keys {unknown}; known: {sorted(known)}")
+    values = {**base, **config}
+    return TaskConfig.v1(**values) if task_version == 1 else TaskConfig(**values)
 
 
 def resolve_generator(generator: str | ScenarioGenerator | None) -> ScenarioGenerator | None:
@@ -102,6 +117,8 @@ def fleet_sim_kwargs(
     drive: str,
     dynamics_kwargs: Mapping[str, Any] | None,
     task_config: TaskConfig | Mapping[str, Any] | None,
+    task_version: int = 0,
+    horizon: int | None = None,
 ) -> dict[str, Any]:
     """The keyword arguments of :class:`FleetSim` from an adapter's arguments (normalised)."""
     return dict(
@@ -111,7 +128,7 @@ def fleet_sim_kwargs(
         yaw_rate_max=float(yaw_rate_max),
         drive=drive,
         dynamics_kwargs=dict(dynamics_kwargs or {}),
-        task_config=resolve_task_config(task_config),
+        task_config=resolve_task_config(task_config, task_version, horizon),
     )
 
 
@@ -122,6 +139,42 @@ def pop_start_option(options: Mapping[str, Any] | None, warn: Callable[[str], An
     if options:
         warn(f"ignoring unknown reset options {sorted(options)}; known: ['start']")
     return start
+
+
+def check_start(start: Any, world: World) -> np.ndarray:
+    """The ``"start"`` reset option as an (N, 4) float64 array, or ``ValueError`` naming the
+    requirement it breaks (shape, finiteness, bounds, obstacle, robot pair or lambda2)."""
+    n = world.scenario.n_robots
+    try:
+        q0 = np.array(start, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"reset option 'start': not a numeric (N, 4) array ({e})") from None
+    if q0.shape != (n, 4):
+        raise ValueError(f"reset option 'start' has shape {q0.shape}, expected {(n, 4)}")
+    why = world.explain_invalid(q0)
+    if why is not None:
+        raise ValueError(f"reset option 'start' is not a valid configuration: {why}")
+    return q0
+
+
+def draw_start(
+    world: World,
+    rng: np.random.Generator,
+    *,
+    start_noise: float = 0.0,
+    start: Any = None,
+    curriculum: StartCurriculum | None = None,
+    planar: bool = False,
+) -> np.ndarray:
+    """One fleet's start (N, 4): the ``start`` option (checked), else a curriculum draw, else
+    the scenario's start; then the admissible noise. Every adapter resets through this."""
+    if start is not None:
+        q0 = check_start(start, world)
+    elif curriculum is not None:
+        q0 = curriculum.draw(world.scenario, rng, world.is_admissible)
+    else:
+        q0 = world.scenario.start
+    return sample_start(q0, start_noise, rng, world.is_admissible, planar=planar)
 
 
 def first_sim(
@@ -214,7 +267,10 @@ def make_world_task(
         ray_range=task_config.ray_range,
         rays_see_bounds=task_config.rays_see_bounds,
     )
-    return world, Task(scenario, task_config, v_max=v_max, n_rays=len(rays))
+    task = Task(
+        scenario, task_config, v_max=v_max, n_rays=len(rays), action_dim=int(dynamics.action_dim)
+    )
+    return world, task
 
 
 class FleetSim:
@@ -229,6 +285,10 @@ class FleetSim:
         drive: ``"holonomic"`` or ``"diff_drive"`` (planar only).
         dynamics_kwargs: further arguments of the dynamics class.
         task_config: the task's weights and rules.
+
+    Attributes:
+        state: the last :class:`~gcm_env.world.WorldState` (None before a reset).
+        track: the task's memory of the episode (:class:`~gcm_env.task.EpisodeTrack`).
     """
 
     def __init__(
@@ -261,11 +321,16 @@ class FleetSim:
         self._action_shape = (self.n_robots, self.action_dim)
         self._flat_shape = (self.n_robots * self.action_dim,)
         self.state: WorldState | None = None
-        self.goal_distance = math.inf
+        self.track: EpisodeTrack | None = None
 
     @property
     def planar(self) -> bool:
         return self.dynamics_name == "planar"
+
+    @property
+    def goal_distance(self) -> float:
+        """Mean robot-to-goal distance of the current state, m (inf before a reset)."""
+        return math.inf if self.track is None else float(self.track.goal_distance)
 
     def reset(
         self,
@@ -273,14 +338,21 @@ class FleetSim:
         *,
         start_noise: float = 0.0,
         start: np.ndarray | None = None,
+        curriculum: StartCurriculum | None = None,
     ) -> WorldState:
-        """Start an episode at ``start`` (default: the scenario's), plus admissible noise."""
-        q0 = self.scenario.start if start is None else np.asarray(start, dtype=np.float64)
-        if q0.shape != (self.n_robots, 4):
-            raise ValueError(f"start has shape {q0.shape}, expected {(self.n_robots, 4)}")
-        q0 = sample_start(q0, start_noise, rng, self.world.is_admissible, planar=self.planar)
+        """Start an episode (see :func:`draw_start`): ``start`` if given (``ValueError``
+        naming the failed requirement when it is not a valid configuration), else a
+        ``curriculum`` draw, else the scenario's start; plus admissible noise."""
+        q0 = draw_start(
+            self.world,
+            rng,
+            start_noise=start_noise,
+            start=start,
+            curriculum=curriculum,
+            planar=self.planar,
+        )
         self.state = self.world.reset(q0)
-        self.goal_distance = self.task.goal_distance(self.state)
+        self.track = self.task.begin(self.state)
         return self.state
 
     def check_action(self, action: Any) -> np.ndarray:
@@ -308,6 +380,5 @@ class FleetSim:
         """One control step under ``action`` (see :meth:`check_action`)."""
         a = self.check_action(action)
         self.state = self.world.step(a)
-        out = self.task.outcome(self.state, a, self.goal_distance)
-        self.goal_distance = out.goal_distance
+        out = self.task.outcome(self.state, a, self.track)
         return self.state, out

@@ -22,6 +22,7 @@ from gcm_env.envs.common import (
     redraw_sim,
     resolve_generator,
 )
+from gcm_env.envs.curriculum import StartCurriculum, resolve_curriculum
 from gcm_env.task import TaskConfig
 
 __all__ = ["GCMEnv"]
@@ -81,7 +82,7 @@ class GCMEnv(gym.Env):
 
     ## Rewards
 
-    Per step, with the weights of :class:`~gcm_env.task.TaskConfig` (``task_config``)::
+    v0, per step, with the weights of :class:`~gcm_env.task.TaskConfig` (``task_config``)::
 
         - w_cost * c(lambda2) / c_max            (w_cost = 1)
         + w_progress * (d_prev - d)              (w_progress = 10; d = mean robot-goal distance, m)
@@ -89,12 +90,32 @@ class GCMEnv(gym.Env):
         + success_bonus on success               (10)
         - violation_penalty on a violation       (10)
 
+    v1 (``TaskConfig.v1(horizon)``, the ``-v1`` ids; ``H`` = the time limit, ``d_0`` the initial
+    mean goal distance, ``A`` = action_dim)::
+
+        - (5 / H) * c(lambda2) / c_max
+        + 10 * (d_prev - d) / max(d_0, goal_tolerance)       (sums to at most 10 per episode)
+        - (0.1 / H) * mean_i |a_i|^2 / A
+        + phi(s) - phi(s_prev)     bounds-margin shaping, phi = -mean_i max(0, 1 - b_i / 0.3)^2
+        + 50 on success, - 25 on a violation
+
+    Bound (proved in :mod:`gcm_env.task`): every successful episode returns more than every
+    unsuccessful one (50 > 2 * 10 + 5 + 0.1 + 2 * 1), and a violation returns less than zero
+    and less than hovering for the whole time limit (25 > 10 + 1 + 5 + 0.1), so no progress
+    pays for the crash it ends in. ``info["cost"]`` is the Safety-Gymnasium constraint cost in
+    v1 (1.0 on a step with ``lambda2 < lambda2_min``), ``info["gcm_cost"]`` the GCM cost; pass
+    ``task_config={"terminate_on_low_lambda2": True}`` to end the episode on it.
+
     ## Starting state
 
     The scenario's start formation, at rest; with ``start_noise > 0`` Gaussian noise of that
     standard deviation (m on x, y, z; rad on yaw; no z noise for planar robots) from
     ``self.np_random``, redrawn until no hard requirement is violated.
-    ``reset(options={"start": q0})`` starts from ``q0`` ``(N, 4)`` instead.
+    ``reset(options={"start": q0})`` starts from ``q0`` ``(N, 4)`` instead; an invalid ``q0``
+    raises ``ValueError`` naming the requirement that fails (bounds, obstacle, robot pair or
+    ``lambda2``). With ``curriculum=`` (a :class:`~gcm_env.envs.curriculum.StartCurriculum` or a
+    dict of its arguments) starts are drawn along a reference path, nearer the goal first;
+    ``env.unwrapped.set_curriculum_difficulty(d)`` raises the knob.
 
     ## Episode end
 
@@ -104,8 +125,12 @@ class GCMEnv(gym.Env):
       with ``terminate_on_low_lambda2=True`` also ``lambda2 < lambda2_min``
       (``"low_connectivity"``).
     * Termination, success (with the bonus): every robot within ``goal_tolerance`` (0.3 m) of
-      its goal position (``"success"``).
-    * Truncation: the registry's ``max_episode_steps`` (300 for Academic, 600 for Forest).
+      its goal position (``"success"``); in v1 also ``lambda2 >= lambda2_min`` at every step,
+      else ``"goal_without_connectivity"`` (neither bonus nor penalty).
+    * Truncation: the registry's ``max_episode_steps`` (see
+      :mod:`gcm_env.envs.registration`).
+    * ``step()`` after a termination (or before the first ``reset()``) raises ``RuntimeError``,
+      as the PettingZoo env does.
 
     ``info`` holds ``lambda2``, ``cost``, ``adjacency`` (N, N), ``alpha`` (N,),
     ``min_clearance`` (m), ``goal_distance`` (m), ``is_success`` and ``termination_cause``
@@ -125,7 +150,11 @@ class GCMEnv(gym.Env):
     * ``drive``: ``"holonomic"`` (default) or ``"diff_drive"`` (planar only).
     * ``dt``: control step, s (0.1). ``v_max``: speed scale, m/s (1). ``yaw_rate_max``: rad/s (1).
     * ``dynamics_kwargs``: further arguments of the dynamics (e.g. ``a_max``, ``robot_radius``).
-    * ``task_config``: a :class:`~gcm_env.task.TaskConfig` or a dict of its fields.
+    * ``task_config``: a :class:`~gcm_env.task.TaskConfig`, or a dict of its fields laid over
+      the version's defaults.
+    * ``task_version``: 0 (``TaskConfig()``) or 1 (``TaskConfig.v1``); ``horizon``: the v1
+      horizon (the ``-v1`` ids pass their time limit).
+    * ``curriculum``: a start curriculum (see Starting state).
     * ``start_noise``: standard deviation of the start noise (0).
     * ``scenario_generator``: ``"forest"`` or a callable ``f(rng, **generator_kwargs)``
       returning a new scenario at every reset (from ``self.np_random``); the robot count must
@@ -134,7 +163,13 @@ class GCMEnv(gym.Env):
 
     ## Version history
 
-    * v0: initial release.
+    * v1: the learnable task (``TaskConfig.v1``): bounded reward (progress as a fraction of the
+      initial distance, living terms spread over the horizon, success bonus 50, violation
+      penalty 25, bounds-margin shaping), success needs ``lambda2 >= lambda2_min`` at every step,
+      ``info["cost"]`` is the constraint cost; time limits for the planner expert.
+    * v0: initial release. Since v1's release, on every version: the hard requirements are the
+      model's (the alpha cylinder includes its boundary), an invalid ``start`` option raises,
+      and ``step()`` after termination raises.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -150,6 +185,9 @@ class GCMEnv(gym.Env):
         yaw_rate_max: float = 1.0,
         dynamics_kwargs: Mapping[str, Any] | None = None,
         task_config: TaskConfig | Mapping[str, Any] | None = None,
+        task_version: int = 0,
+        horizon: int | None = None,
+        curriculum: StartCurriculum | Mapping[str, Any] | None = None,
         start_noise: float = 0.0,
         scenario_generator: str | ScenarioGenerator | None = None,
         generator_kwargs: Mapping[str, Any] | None = None,
@@ -158,6 +196,7 @@ class GCMEnv(gym.Env):
     ) -> None:
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.start_noise = check_start_noise(start_noise)
+        self.curriculum = resolve_curriculum(curriculum)
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
         self._generator = resolve_generator(scenario_generator)
@@ -170,6 +209,8 @@ class GCMEnv(gym.Env):
             drive=drive,
             dynamics_kwargs=dynamics_kwargs,
             task_config=task_config,
+            task_version=task_version,
+            horizon=horizon,
         )
         self._sim = first_sim(scenario, self._generator, self._generator_kwargs, self._sim_kwargs)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
@@ -179,6 +220,7 @@ class GCMEnv(gym.Env):
         self.observation_space = spaces.Box(-1.0, 1.0, (task.obs_dim,), dtype=np.float32)
         self._renderer = None
         self._steps = 0
+        self._done = True  # no episode yet: step() needs a reset() first
 
     # ------------------------------------------------------------------ properties
 
@@ -191,6 +233,17 @@ class GCMEnv(gym.Env):
     def sim(self) -> FleetSim:
         """The fleet simulation (dynamics, world, task) behind the env."""
         return self._sim
+
+    @property
+    def task_config(self) -> TaskConfig:
+        """The task's weights and rules."""
+        return self._sim.task_config
+
+    def set_curriculum_difficulty(self, difficulty: float) -> None:
+        """Raise (or lower) the start curriculum's knob, in [0, 1]; from the next reset."""
+        if self.curriculum is None:
+            raise ValueError("this env has no start curriculum; make it with curriculum={...}")
+        self.curriculum.set_difficulty(difficulty)
 
     # ------------------------------------------------------------------ API
 
@@ -205,14 +258,22 @@ class GCMEnv(gym.Env):
             )
             if self._renderer is not None:
                 self._renderer.set_scenario(self._sim.scenario)
-        state = self._sim.reset(self.np_random, start_noise=self.start_noise, start=start)
+        state = self._sim.reset(
+            self.np_random, start_noise=self.start_noise, start=start, curriculum=self.curriculum
+        )
         self._steps = 0
+        self._done = False
         if self.render_mode == "human":
             self.render()
         return self._sim.task.observe(state), self._sim.task.info(state)
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._done:
+            raise RuntimeError(
+                "step() called on a finished episode (or before the first reset); call reset()"
+            )
         state, out = self._sim.step(action)
+        self._done = bool(out.terminated)
         self._steps += 1
         obs = self._sim.task.observe(state)
         info = self._sim.task.info(state, out)

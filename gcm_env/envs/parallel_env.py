@@ -31,6 +31,7 @@ from gcm_env.envs.common import (
     redraw_sim,
     resolve_generator,
 )
+from gcm_env.envs.curriculum import StartCurriculum, resolve_curriculum
 from gcm_env.task import TaskConfig
 
 __all__ = ["GCMParallelEnv", "env", "parallel_env", "raw_env"]
@@ -86,13 +87,16 @@ class GCMParallelEnv(ParallelEnv):
     ``scenario``, ``dynamics``, ``drive``, ``dt``, ``v_max``, ``yaw_rate_max``,
     ``dynamics_kwargs``, ``task_config``, ``start_noise``, ``scenario_generator``,
     ``generator_kwargs``, ``render_mode``, ``render_size`` as in ``GCMEnv``; ``max_cycles``:
-    steps before truncation (300).
+    steps before truncation (300; also the v1 horizon unless ``horizon`` is given).
+    ``task_version``, ``horizon`` and ``curriculum`` as in ``GCMEnv``: an invalid ``start``
+    reset option raises ``ValueError`` naming the requirement that fails.
 
     Also registered in PettingZoo's registry under the Gymnasium ids:
     ``pettingzoo.make("parallel", "gcm_env/Academic-v0")`` (after ``import gcm_env``).
 
     ## Version history
 
+    * v1: the learnable task of ``GCMEnv`` v1 (``task_version=1``; the ``-v1`` ids).
     * v0: initial release (``metadata["name"] = "gcm_fleet_v0"``).
     """
 
@@ -114,6 +118,9 @@ class GCMParallelEnv(ParallelEnv):
         yaw_rate_max: float = 1.0,
         dynamics_kwargs: Mapping[str, Any] | None = None,
         task_config: TaskConfig | Mapping[str, Any] | None = None,
+        task_version: int = 0,
+        horizon: int | None = None,
+        curriculum: StartCurriculum | Mapping[str, Any] | None = None,
         start_noise: float = 0.0,
         scenario_generator: str | ScenarioGenerator | None = None,
         generator_kwargs: Mapping[str, Any] | None = None,
@@ -125,6 +132,7 @@ class GCMParallelEnv(ParallelEnv):
         if int(max_cycles) < 1:
             raise ValueError(f"max_cycles must be >= 1, got {max_cycles!r}")
         self.start_noise = check_start_noise(start_noise)
+        self.curriculum = resolve_curriculum(curriculum)
         self._generator = resolve_generator(scenario_generator)
         self._generator_kwargs = dict(generator_kwargs or {})
         self._sim_kwargs = fleet_sim_kwargs(
@@ -135,6 +143,8 @@ class GCMParallelEnv(ParallelEnv):
             drive=drive,
             dynamics_kwargs=dynamics_kwargs,
             task_config=task_config,
+            task_version=task_version,
+            horizon=int(max_cycles) if task_version == 1 and horizon is None else horizon,
         )
         self._sim = first_sim(scenario, self._generator, self._generator_kwargs, self._sim_kwargs)
         self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
@@ -174,6 +184,12 @@ class GCMParallelEnv(ParallelEnv):
         """The fleet simulation (dynamics, world, task) behind the env."""
         return self._sim
 
+    def set_curriculum_difficulty(self, difficulty: float) -> None:
+        """Raise (or lower) the start curriculum's knob, in [0, 1]; from the next reset."""
+        if self.curriculum is None:
+            raise ValueError("this env has no start curriculum; make it with curriculum={...}")
+        self.curriculum.set_difficulty(difficulty)
+
     # ------------------------------------------------------------------ API
 
     def reset(
@@ -192,7 +208,9 @@ class GCMParallelEnv(ParallelEnv):
             )
             if self._renderer is not None:
                 self._renderer.set_scenario(self._sim.scenario)
-        state = self._sim.reset(self._np_random, start_noise=self.start_noise, start=start)
+        state = self._sim.reset(
+            self._np_random, start_noise=self.start_noise, start=start, curriculum=self.curriculum
+        )
         self.agents = list(self.possible_agents)
         self._steps = 0
         obs = self._sim.task.observe_agents(state)

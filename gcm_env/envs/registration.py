@@ -18,8 +18,16 @@ form), with ``max_cycles`` equal to ``max_episode_steps``.
 | ``gcm_env/PlanarWarehouse-v0`` | ``warehouse`` | ``planar``, holonomic | 400 | no |
 | ``gcm_env/GCM-v0`` | ``scenario=`` name or path | any | 1000 | kinematic3d |
 
-``RandomForest-v0`` draws a new :func:`gcm_env.generate.generate_forest` scenario (4 robots) from
-the env's ``np_random`` at every reset. ``GCM-v0`` defaults to ``academic``.
+Every id also exists as ``-v1``: the same scenario and dynamics with the learnable task
+(``task_version=1``, :meth:`gcm_env.task.TaskConfig.v1`, whose ``horizon`` is the id's time
+limit) and the limits of ``_V1_STEPS`` (1000 steps for academic-sized scenarios, 2000 for the
+forests, until the planner expert's episode lengths are measured: the limits must be at least
+1.5 times its 95th percentile on each id). Native vector envs: the kinematic ids (the planar
+ids step pymunk per fleet and ``RandomForest`` has one obstacle field per fleet: see
+:class:`~gcm_env.envs.vector_env.GCMVectorEnv`).
+
+``RandomForest-v*`` draws a new :func:`gcm_env.generate.generate_forest` scenario (4 robots)
+from the env's ``np_random`` at every reset. ``GCM-v*`` defaults to ``academic``.
 """
 
 from __future__ import annotations
@@ -33,33 +41,55 @@ _VECTOR = "gcm_env.envs.vector_env:GCMVectorEnv"
 _PZ_PARALLEL = "gcm_env.envs.parallel_env:parallel_env"
 _PZ_AEC = "gcm_env.envs.parallel_env:env"
 
-# id -> (kwargs, max_episode_steps, has a native vector env)
-_SPECS: dict[str, tuple[dict, int, bool]] = {
-    "gcm_env/Academic-v0": ({"scenario": "academic"}, 300, True),
-    "gcm_env/Forest-v0": ({"scenario": "forest"}, 600, True),
-    "gcm_env/Open-v0": ({"scenario": "open"}, 400, True),
-    "gcm_env/RandomForest-v0": (
+# The one table of the ids: name -> (kwargs, v0 max_episode_steps, v1 max_episode_steps,
+# has a native vector env). The lead engineer sets the v1 limits from the expert's lengths.
+_TABLE: dict[str, tuple[dict, int, int, bool]] = {
+    "Academic": ({"scenario": "academic"}, 300, 1000, True),
+    "Forest": ({"scenario": "forest"}, 600, 2000, True),
+    "Open": ({"scenario": "open"}, 400, 1000, True),
+    "RandomForest": (
         {"scenario_generator": "forest", "generator_kwargs": {"n_robots": 4}},
         600,
+        2000,
         False,
     ),
-    "gcm_env/PlanarAcademic-v0": (
+    "PlanarAcademic": (
         {"scenario": "planar_academic", "dynamics": "planar", "drive": "holonomic"},
         300,
+        1000,
         False,
     ),
-    "gcm_env/PlanarAcademicDiffDrive-v0": (
+    "PlanarAcademicDiffDrive": (
         {"scenario": "planar_academic", "dynamics": "planar", "drive": "diff_drive"},
         400,
+        1000,
         False,
     ),
-    "gcm_env/PlanarWarehouse-v0": (
+    "PlanarWarehouse": (
         {"scenario": "warehouse", "dynamics": "planar", "drive": "holonomic"},
         400,
+        1000,
         False,
     ),
-    "gcm_env/GCM-v0": ({}, 1000, True),
+    "GCM": ({}, 1000, 2000, True),
 }
+
+
+def _specs() -> dict[str, tuple[dict, int, bool]]:
+    """id -> (kwargs, max_episode_steps, has a native vector env), for v0 and v1."""
+    out: dict[str, tuple[dict, int, bool]] = {}
+    for name, (kwargs, steps0, _, vector) in _TABLE.items():
+        out[f"gcm_env/{name}-v0"] = (dict(kwargs), steps0, vector)
+    for name, (kwargs, _, steps1, vector) in _TABLE.items():
+        out[f"gcm_env/{name}-v1"] = (
+            {**kwargs, "task_version": 1, "horizon": steps1},
+            steps1,
+            vector,
+        )
+    return out
+
+
+_SPECS = _specs()
 
 #: Every id this module registers.
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)

@@ -15,15 +15,27 @@ from gcm_env.dynamics.base import check_action
 from gcm_env.dynamics.kinematic3d import BatchedKinematic3D
 from gcm_env.envs.common import (
     ScenarioLike,
+    check_start,
     check_start_noise,
+    draw_start,
     make_renderer,
     make_world_task,
     resolve_scenario,
     resolve_task_config,
 )
-from gcm_env.task import TaskConfig, sample_start
+from gcm_env.envs.curriculum import StartCurriculum, resolve_curriculum
+from gcm_env.task import TaskConfig
 
 __all__ = ["GCMVectorEnv"]
+
+
+def _replace_rows(state, fresh, mask: np.ndarray) -> None:
+    """Write the rows of ``fresh`` (a state of ``mask.sum()`` fleets) into ``state``'s masked
+    rows, field by field."""
+    for name, value in vars(state).items():
+        new = getattr(fresh, name)
+        if value is not None and new is not None:
+            value[mask] = new
 
 
 class GCMVectorEnv(VectorEnv):
@@ -45,10 +57,20 @@ class GCMVectorEnv(VectorEnv):
 
     ## Autoreset
 
-    ``metadata["autoreset_mode"] = AutoresetMode.NEXT_STEP`` (Gymnasium's default): the step
-    after a sub-env terminates or truncates resets it, ignores its action and returns its first
-    observation with reward 0 and ``terminated = truncated = False``. A sub-env truncates after
-    ``max_episode_steps`` steps (the registry's value under ``make_vec``; None: never).
+    ``autoreset_mode="next_step"`` (default, Gymnasium's): the step after a sub-env terminates
+    or truncates resets it, ignores its action and returns its first observation with reward 0
+    and ``terminated = truncated = False``. ``autoreset_mode="same_step"``: the step that ends an
+    episode resets the sub-env at once and returns the new episode's first observation, with
+    that step's reward, flags and infos; the last observation is in ``info["final_obs"]``
+    (B, obs_dim), masked by ``info["_final_obs"]`` (what SB3's ``VecEnv`` needs, see
+    :mod:`gcm_env.envs.sb3_vec_env`). A sub-env truncates after ``max_episode_steps`` steps
+    (the registry's value under ``make_vec``; None: never).
+
+    ## Starts
+
+    ``reset(options={"start": q0})``: ``q0`` (N, 4) for every reset sub-env or (B, N, 4); an
+    invalid one raises ``ValueError`` naming the requirement that fails. Autoresets use the
+    scenario's start or the ``curriculum`` (as in ``GCMEnv``), plus ``start_noise``.
 
     ## Info
 
@@ -59,12 +81,19 @@ class GCMVectorEnv(VectorEnv):
     ## Arguments
 
     ``num_envs``; ``scenario``, ``dt``, ``v_max``, ``yaw_rate_max``, ``dynamics_kwargs``,
-    ``task_config``, ``start_noise``, ``render_mode`` (``"rgb_array"``: a frame of sub-env 0)
-    and ``render_size`` as in ``GCMEnv``; ``dynamics`` must be ``"kinematic3d"`` (use
-    ``vectorization_mode="sync"`` for the planar envs); ``max_episode_steps``.
+    ``task_config``, ``task_version``, ``horizon`` (v1: ``max_episode_steps`` unless given),
+    ``curriculum``, ``start_noise``, ``render_mode`` (``"rgb_array"``: a frame of sub-env 0)
+    and ``render_size`` as in ``GCMEnv``; ``max_episode_steps``; ``autoreset_mode``.
+    ``dynamics`` must be ``"kinematic3d"``. Why not the others: the planar ids step pymunk, one
+    physics space per fleet in Python, so a batch would only loop over ``B`` single simulations
+    (use ``vectorization_mode="sync"`` or SB3's ``SubprocVecEnv``); ``RandomForest`` draws a new
+    obstacle field per fleet and episode, while the batched GCM kernel evaluates every fleet
+    against one field.
 
     ## Version history
 
+    * v1: ``task_version=1`` (the ``-v1`` ids' learnable task); ``autoreset_mode="same_step"``,
+      the ``start`` option and the curriculum (on every version).
     * v0: initial release.
     """
 
@@ -85,8 +114,12 @@ class GCMVectorEnv(VectorEnv):
         yaw_rate_max: float = 1.0,
         dynamics_kwargs: Mapping[str, Any] | None = None,
         task_config: TaskConfig | Mapping[str, Any] | None = None,
+        task_version: int = 0,
+        horizon: int | None = None,
+        curriculum: StartCurriculum | Mapping[str, Any] | None = None,
         start_noise: float = 0.0,
         max_episode_steps: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 480),
     ) -> None:
@@ -101,11 +134,22 @@ class GCMVectorEnv(VectorEnv):
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         if max_episode_steps is not None and int(max_episode_steps) < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(
+                f"autoreset_mode must be 'next_step' or 'same_step', got {autoreset_mode!r}"
+            ) from None
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be 'next_step' or 'same_step', got {mode}")
         self.start_noise = check_start_noise(start_noise)
+        self.curriculum = resolve_curriculum(curriculum)
         self.num_envs = b = int(num_envs)
         self.scenario = resolve_scenario(scenario)
-        self.task_config = resolve_task_config(task_config)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        if task_version == 1 and horizon is None:
+            horizon = self.max_episode_steps
+        self.task_config = resolve_task_config(task_config, task_version, horizon)
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
         n = self.scenario.n_robots
@@ -115,7 +159,12 @@ class GCMVectorEnv(VectorEnv):
         self.world, self.task = make_world_task(
             self.scenario, self.dynamics, self.task_config, v_max
         )
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
+        self.metadata = {
+            **self.metadata,
+            "render_fps": round(1.0 / float(dt)),
+            "autoreset_mode": mode,
+        }
+        self.autoreset_mode = mode
         self._action_shape = (b, n, self.dynamics.action_dim)
         self.single_action_space = spaces.Box(
             -1.0, 1.0, (n * self.dynamics.action_dim,), dtype=np.float32
@@ -128,21 +177,50 @@ class GCMVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(b)]
         self._steps = np.zeros(b, dtype=np.int64)
         self._done = np.zeros(b, dtype=bool)
-        self._goal_distance = np.zeros(b)
+        self._track = None
         self._state = None
         self._renderer = None
 
     # ------------------------------------------------------------------ helpers
 
-    def _start_configs(self, mask: np.ndarray) -> np.ndarray:
-        """(B, N, 4) start configurations; rows where ``mask`` is set are freshly drawn."""
-        q0 = np.broadcast_to(self.scenario.start, self.dynamics.q.shape).copy()
-        if self.start_noise > 0:
-            for i in np.flatnonzero(mask):
-                q0[i] = sample_start(
-                    self.scenario.start, self.start_noise, self._rngs[i], self.world.is_admissible
-                )
+    def _start_configs(self, mask: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+        """(B, N, 4) start configurations; rows where ``mask`` is set are freshly drawn (from
+        ``start`` (B, N, 4) if given, as the single env does)."""
+        q0 = np.array(self.dynamics.q)
+        for i in np.flatnonzero(mask):
+            q0[i] = draw_start(
+                self.world,
+                self._rngs[i],
+                start_noise=self.start_noise,
+                start=None if start is None else start[i],
+                curriculum=self.curriculum,
+            )
         return q0
+
+    def _check_starts(self, start: Any) -> np.ndarray:
+        """The ``"start"`` option as (B, N, 4), each row checked (``ValueError`` naming the
+        requirement and the sub-env)."""
+        q = np.asarray(start, dtype=np.float64)
+        n = self.scenario.n_robots
+        if q.shape == (n, 4):
+            q = np.broadcast_to(q, (self.num_envs, n, 4))
+        elif q.shape != (self.num_envs, n, 4):
+            raise ValueError(
+                f"reset option 'start' has shape {q.shape}, expected {(n, 4)} or "
+                f"{(self.num_envs, n, 4)}"
+            )
+        for i in range(self.num_envs):
+            try:
+                check_start(q[i], self.world)
+            except ValueError as e:
+                raise ValueError(f"sub-env {i}: {e}") from None
+        return q
+
+    def set_curriculum_difficulty(self, difficulty: float) -> None:
+        """Raise (or lower) the start curriculum's knob, in [0, 1]; from the next resets."""
+        if self.curriculum is None:
+            raise ValueError("this env has no start curriculum; make it with curriculum={...}")
+        self.curriculum.set_difficulty(difficulty)
 
     def _infos(self, state, out=None) -> dict[str, Any]:
         info = self.task.info(state, out)
@@ -165,7 +243,8 @@ class GCMVectorEnv(VectorEnv):
 
         Args:
             seed: None, an int (sub-env i gets ``seed + i``) or one seed per sub-env.
-            options: ``{"reset_mask": mask}`` (optional).
+            options: ``{"reset_mask": mask}`` (optional) and ``{"start": q0}`` (N, 4) or
+                (B, N, 4) (optional; checked, see the class docstring).
         """
         b = self.num_envs
         if seed is None:
@@ -179,8 +258,13 @@ class GCMVectorEnv(VectorEnv):
                 raise ValueError(f"seed has {len(seeds)} entries, expected num_envs={b}")
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
+        start = options.pop("start", None)
         if options:
-            logger.warn(f"ignoring unknown reset options {sorted(options)}")
+            logger.warn(
+                f"ignoring unknown reset options {sorted(options)}; known: ['reset_mask', 'start']"
+            )
+        if start is not None:
+            start = self._check_starts(start)
         if mask is None:
             mask = np.ones(b, dtype=bool)
         else:
@@ -190,10 +274,10 @@ class GCMVectorEnv(VectorEnv):
         for i in np.flatnonzero(mask):
             if seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
-        self.dynamics.reset(self._start_configs(mask), mask=mask)
+        self.dynamics.reset(self._start_configs(mask, start), mask=mask)
         state = self.world.measure()
         self._state = state
-        self._goal_distance[mask] = self.task.goal_distance(state)[mask]
+        self._track = self.task.begin(state, self._track, None if self._track is None else mask)
         self._steps[mask] = 0
         self._done[mask] = False
         return self.task.observe(state), self._infos(state)
@@ -208,6 +292,10 @@ class GCMVectorEnv(VectorEnv):
                 f"{self._action_shape}"
             )
         a = check_action(a, self._action_shape, clip=False)  # the kernels clip
+        if self._track is None:
+            raise RuntimeError("call reset() before step()")
+        if self.autoreset_mode is AutoresetMode.SAME_STEP:
+            return self._step_same(a)
         # 1. step every fleet, then put the ones that finished last step back at a start.
         self.dynamics.step(a)
         resetting = self._done
@@ -217,14 +305,15 @@ class GCMVectorEnv(VectorEnv):
         # 2. measure once for all fleets and score the step.
         state = self.world.measure()
         self._state = state
-        out = self.task.outcome(state, a, self._goal_distance)
+        if any_reset:
+            self.task.begin(state, self._track, resetting)
+        out = self.task.outcome(state, a, self._track)
         self._steps += 1
         terminated = out.terminated.copy()
         truncated = np.zeros(self.num_envs, dtype=bool)
         if self.max_episode_steps is not None:
             truncated = ~terminated & (self._steps >= self.max_episode_steps)
         reward = out.reward
-        self._goal_distance = out.goal_distance
         # 3. the autoreset fleets report their first observation, reward 0, not done.
         if any_reset:
             reward[resetting] = 0.0
@@ -236,6 +325,34 @@ class GCMVectorEnv(VectorEnv):
             self._steps[resetting] = 0
         self._done = terminated | truncated
         return self.task.observe(state), reward, terminated, truncated, self._infos(state, out)
+
+    def _step_same(self, a: np.ndarray):
+        """One step with same-step autoreset (see the class docstring)."""
+        self.dynamics.step(a)
+        state = self.world.measure()
+        out = self.task.outcome(state, a, self._track)
+        self._steps += 1
+        terminated = out.terminated.copy()
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = ~terminated & (self._steps >= self.max_episode_steps)
+        obs = self.task.observe(state)
+        infos = self._infos(state, out)
+        done = terminated | truncated
+        if done.any():
+            # Only the finished fleets are placed and measured again; the others keep theirs.
+            # The infos stay those of the step (copied: the state's rows are overwritten).
+            infos = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in infos.items()}
+            infos["final_obs"] = obs.copy()
+            infos["_final_obs"] = done.copy()
+            self.dynamics.reset(self._start_configs(done), mask=done)
+            fresh = self.world.measure(self.dynamics.q[done])
+            obs[done] = self.task.observe(fresh)
+            _replace_rows(state, fresh, done)
+            self.task.begin(state, self._track, done)
+            self._steps[done] = 0
+        self._state = state
+        return obs, out.reward, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """A frame of sub-env 0 (``rgb_array``), as a 1-tuple."""
