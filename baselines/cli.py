@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import signal
 import sys
 import time
@@ -46,31 +45,17 @@ EXIT_NO_PATH = 3
 # ----------------------------------------------------------------------------- argument types
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
-    return v
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    v = _non_negative_int(text)
-    if v == 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {text!r}")
-    return v
+# Every option has a range (gcm_env.cli.float_in / int_in): out-of-range values are refused
+# by argparse, naming the option, before any work is done.
+_MAX_INT = 2**63 - 1  # numpy seeds and counters
+_positive_float = core_cli.float_in(0.0, 1e6, open_lo=True)
+_non_negative_int = core_cli.int_in(0, _MAX_INT)
+_positive_int = core_cli.int_in(1, _MAX_INT)
+_dt = core_cli.float_in(1e-3, 1e3)  # s: finer would sample a 1000 s trajectory 1e6+ times
+_resolution = core_cli.float_in(1e-4, 10.0)  # m of motion between validity checks
+_delta = core_cli.float_in(0.0, 100.0, open_lo=True)  # m, the planner's step
+_limit = core_cli.float_in(0.0, 1e3, open_lo=True)  # m/s, m/s^2
+_neb_iters = core_cli.int_in(0, 1_000_000)
 
 
 # ----------------------------------------------------------------------------- progress
@@ -359,9 +344,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from baselines.plots import plot_plan
 
     plan = Path(args.plan)
-    if not plan.is_file():
+    if not plan.exists():
         raise ValueError(f"{plan}: no such plan file")
-    files = plot_plan(plan, args.out)
+    files = plot_plan(plan, args.out)  # validates the plan's schema, sizes and the folder
     for f in files:
         print(f"wrote {f}")
     return EXIT_OK
@@ -396,7 +381,7 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--neb-iters",
-        type=_non_negative_int,
+        type=_neb_iters,
         default=10,
         metavar="K",
         help="NEB smoothing sweeps (default 10; 0 keeps the raw path)",
@@ -408,17 +393,17 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
         "--sampler", choices=SAMPLERS, default="gcm", help="shooting function (default gcm)"
     )
     p.add_argument(
-        "--delta", type=_positive_float, default=None, help="step: largest robot motion, m (0.75)"
+        "--delta", type=_delta, default=None, help="step: largest robot motion, m (0.75)"
     )
     p.add_argument(
         "--resolution",
-        type=_positive_float,
+        type=_resolution,
         default=0.05,
         help="validity checking resolution, m of motion of any robot (default 0.05)",
     )
-    p.add_argument("--dt", type=_positive_float, default=0.1, help="trajectory sampling step, s")
-    p.add_argument("--v-max", type=_positive_float, default=1.0, help="robot speed limit, m/s")
-    p.add_argument("--a-max", type=_positive_float, default=1.0, help="acceleration limit, m/s^2")
+    p.add_argument("--dt", type=_dt, default=0.1, help="trajectory sampling step, s [0.001, 1000]")
+    p.add_argument("--v-max", type=_limit, default=1.0, help="robot speed limit, m/s")
+    p.add_argument("--a-max", type=_limit, default=1.0, help="acceleration limit, m/s^2")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, metavar="PLAN.json", help="output plan file")
     p.set_defaults(func=cmd_plan)

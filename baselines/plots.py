@@ -104,7 +104,9 @@ def load_plan(plan_json_path: str | os.PathLike) -> dict[str, Any]:
     m = len(plan["waypoints"])
     for key in ("lambda2", "cost", "times"):
         arr = _array(plan, key, path, 1)
-        if arr is not None and len(arr) != m:
+        if arr is None:
+            continue
+        if len(arr) != m:
             raise ValueError(f"{path}: '{key}' has {len(arr)} values for {m} waypoints")
         plan[key] = arr
     return plan
@@ -247,12 +249,13 @@ def _plot_cost(plan: dict, prof: dict[str, dict], out: Path) -> Path:
         ax2.plot(p["s"], p["lambda2"], label=label, **st)
     ax.set_ylabel("cost c(q)")
     ax.set_title(f"{plan.get('scenario', '?')}: cost along the path")
-    ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ax2.set_ylabel("lambda2")
     ax2.set_xlabel("normalised arc length (space of all robot positions)")
     ax2.grid(alpha=0.3)
-    ax2.legend(fontsize=8)
+    if prof:  # nothing to draw when the plan has no costs and its scenario did not load
+        ax.legend(fontsize=8)
+        ax2.legend(fontsize=8)
     fig.subplots_adjust(left=0.09, right=0.98, bottom=0.09, top=0.94, hspace=0.08)
     return save_figure(fig, out / "cost.png")
 
