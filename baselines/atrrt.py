@@ -15,11 +15,16 @@ Nieuwenhuisen and Overmars, "Useful cycles in probabilistic roadmap graphs", ICR
 
 Edge cost (**choice**, the paper does not say): the objective's ``motion_cost``, by default the
 integral of ``c`` over the arc length in the space of all positions (:mod:`baselines.cost`), so
-the graph search minimises average cost x length. Departures: AT-RRT was mono-directional; here
-the default follows T-RRT's (bidirectional): once the two trees meet they form one graph and
-cycles join nodes of either tree. With ``bidirectional=False`` it is the paper's mono tree, and
-its first solution comes from T-RRT's mono goal connection (greedy by default, see
-:mod:`baselines.trrt`); the goal joins the graph as a node (``_on_goal_added``).
+the graph search minimises average cost x length. The graph is directed: each edge keeps the
+cost of each direction, since ``edge_cost="work"`` (the sum of the cost *increases*) charges a
+climb going up and nothing coming back down; useful cycles test both directions, and the final
+Dijkstra follows the direction of travel from start to goal.
+
+Departures: AT-RRT was mono-directional; here the default follows T-RRT's (bidirectional):
+once the two trees meet they form one graph and cycles join nodes of either tree. With
+``bidirectional=False`` it is the paper's mono tree, and its first solution comes from T-RRT's
+mono goal connection (greedy by default, see :mod:`baselines.trrt`); the goal joins the graph
+as a node (``_on_goal_added``).
 """
 
 from __future__ import annotations
@@ -133,10 +138,11 @@ class ATRRT(TRRT):
         g["adj"].append([])
         return gid
 
-    def _add_edge(self, s: _Search, u: int, v: int, w: float) -> None:
+    def _add_edge(self, s: _Search, u: int, v: int, w_uv: float, w_vu: float) -> None:
+        """An edge with its cost from u to v and from v to u: adj[x] holds (y, w_xy, w_yx)."""
         adj = s.extra["adj"]
-        adj[u].append((v, w))
-        adj[v].append((u, w))
+        adj[u].append((v, w_uv, w_vu))
+        adj[v].append((u, w_vu, w_uv))
 
     def _on_root_added(self, s: _Search) -> None:
         s.extra.update(where=[], adj=[], start=0, goal=None)
@@ -144,16 +150,20 @@ class ATRRT(TRRT):
         if self.params.bidirectional:
             s.extra["goal"] = self._register(s, 1, 0)
 
-    def _edge_cost(self, q_a, c_a, check: MotionCheck) -> float:
+    def _edge_costs(self, q_a, c_a, check: MotionCheck) -> tuple[float, float]:
+        """Costs of the checked local path from ``q_a`` forward and backward."""
         configs = np.concatenate([q_a[None], check.configs])
         costs = np.concatenate([[c_a], check.costs])
-        return self.objective.motion_cost(configs, costs)
+        forward = self.objective.motion_cost(configs, costs)
+        if getattr(self.objective, "edge_cost", None) == "integral":  # symmetric
+            return forward, forward
+        return forward, self.objective.motion_cost(configs[::-1], costs[::-1])
 
     def _on_node_added(self, s: _Search, ti: int, new: int, parent: int, check: MotionCheck):
         tree = s.trees[ti]
         u = self._register(s, ti, new)
         p = int(tree.gid[parent])
-        self._add_edge(s, p, u, self._edge_cost(tree.q[parent], tree.cost[parent], check))
+        self._add_edge(s, p, u, *self._edge_costs(tree.q[parent], tree.cost[parent], check))
         if s.connection is not None:
             self._add_cycles(s, ti, new, parent)
 
@@ -162,7 +172,7 @@ class ATRRT(TRRT):
         u = self._register(s, 0, goal_node)
         s.extra["goal"] = u
         p = int(tree.gid[parent])
-        self._add_edge(s, p, u, self._edge_cost(tree.q[parent], tree.cost[parent], check))
+        self._add_edge(s, p, u, *self._edge_costs(tree.q[parent], tree.cost[parent], check))
 
     def _on_connected(self, s: _Search) -> None:
         super()._on_connected(s)
@@ -170,8 +180,8 @@ class ATRRT(TRRT):
         if ta != tb:  # bidirectional: the connecting edge joins the trees into one graph
             a, b = s.trees[ta], s.trees[tb]
             # greedy connection: the last step landed on the node itself (zero-length edge)
-            w = 0.0 if check is None else self._edge_cost(a.q[na], a.cost[na], check)
-            self._add_edge(s, int(a.gid[na]), int(b.gid[nb]), w)
+            w = (0.0, 0.0) if check is None else self._edge_costs(a.q[na], a.cost[na], check)
+            self._add_edge(s, int(a.gid[na]), int(b.gid[nb]), *w)
         s.stats.first_solution_cost = self._best_path(s)[3]
 
     # ------------------------------------------------------------------ useful cycles
@@ -196,24 +206,30 @@ class ATRRT(TRRT):
         targets = np.stack([s.trees[tj].q[idx] for _, _, tj, idx in cand])
         checks = self.checker.check_motions(q, targets)
         edges = [
-            (self._edge_cost(q, c_q, chk), gid)
+            (*self._edge_costs(q, c_q, chk), gid)
             for (_, gid, _, _), chk in zip(cand, checks, strict=True)
             if chk.valid
         ]
         if not edges:
             return
-        dist = self._dijkstra(s.extra["adj"], u, limit=max(w for w, _ in edges))
-        for w, v in edges:
-            if w < dist.get(v, math.inf):
-                self._add_edge(s, u, v, w)
+        adj = s.extra["adj"]
+        out = self._dijkstra(adj, u, limit=max(e[0] for e in edges))  # u -> v
+        back = self._dijkstra(adj, u, limit=max(e[1] for e in edges), reverse=True)  # v -> u
+        for w_uv, w_vu, v in edges:
+            if w_uv < out.get(v, math.inf) or w_vu < back.get(v, math.inf):
+                self._add_edge(s, u, v, w_uv, w_vu)
                 s.stats.cycles_added += 1
 
     # ------------------------------------------------------------------ graph search
 
     @staticmethod
-    def _dijkstra(adj, source: int, limit: float = math.inf, target: int | None = None):
+    def _dijkstra(
+        adj, source: int, limit: float = math.inf, target: int | None = None, reverse=False
+    ):
         """Distances from ``source`` (dict gid -> cost) up to ``limit``; with ``target``,
-        returns ``(dist, prev)`` and stops when the target is settled."""
+        returns ``(dist, prev)`` and stops when the target is settled. With ``reverse``, the
+        distances *to* ``source`` (each edge taken against its direction)."""
+        side = 2 if reverse else 1
         dist = {source: 0.0}
         prev: dict[int, int] = {}
         heap = [(0.0, source)]
@@ -225,8 +241,8 @@ class ATRRT(TRRT):
             done.add(x)
             if x == target or d > limit:
                 break
-            for y, w in adj[x]:
-                nd = d + w
+            for edge in adj[x]:
+                y, nd = edge[0], d + edge[side]
                 if nd < dist.get(y, math.inf):
                     dist[y] = nd
                     prev[y] = x
