@@ -134,14 +134,17 @@ class GCMVectorEnv(VectorEnv):
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
         if max_episode_steps is not None and int(max_episode_steps) < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
+        modes = {
+            "next_step": AutoresetMode.NEXT_STEP,
+            "same_step": AutoresetMode.SAME_STEP,
+            AutoresetMode.NEXT_STEP: AutoresetMode.NEXT_STEP,
+            AutoresetMode.SAME_STEP: AutoresetMode.SAME_STEP,
+        }
+        mode = modes.get(autoreset_mode)
+        if mode is None:
             raise ValueError(
                 f"autoreset_mode must be 'next_step' or 'same_step', got {autoreset_mode!r}"
-            ) from None
-        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise ValueError(f"autoreset_mode must be 'next_step' or 'same_step', got {mode}")
+            )
         self.start_noise = check_start_noise(start_noise)
         self.curriculum = resolve_curriculum(curriculum)
         self.num_envs = b = int(num_envs)
