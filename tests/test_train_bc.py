@@ -108,6 +108,7 @@ def test_bc_script_runs(dataset, tmp_path, view):
     assert "bc.py" in json.loads((out / "args.json").read_text())["command"]
 
 
+@pytest.mark.slow
 def test_bc_learns_the_demonstrations(dataset, tmp_path):
     """Enough epochs fit go-to-goal well: the clone's error on the training data falls."""
     sys.path.insert(0, str(ROOT))
@@ -132,6 +133,7 @@ def test_bc_refuses_evaluation_seeds(tmp_path):
         load_dataset(str(folder), "central")
 
 
+@pytest.mark.slow
 def test_two_seeds_in_parallel(dataset, tmp_path):
     cmd = [
         sys.executable, str(ROOT / "train" / "bc.py"),

@@ -33,13 +33,14 @@ def field_docs(cls: type) -> dict[str, str]:
     import ast
     import inspect
 
-    tree = ast.parse(inspect.getsource(cls))
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    docs = {}
-    for a, b in zip(body[:-1], body[1:], strict=True):
-        if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr):
-            if isinstance(b.value, ast.Constant) and isinstance(b.value.value, str):
-                docs[a.target.id] = b.value.value  # type: ignore[union-attr]
+    docs: dict[str, str] = {}
+    for klass in reversed([k for k in cls.__mro__ if dataclasses.is_dataclass(k)]):
+        tree = ast.parse(inspect.getsource(klass))
+        body = tree.body[0].body  # type: ignore[attr-defined]
+        for a, b in zip(body[:-1], body[1:], strict=True):
+            if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr):
+                if isinstance(b.value, ast.Constant) and isinstance(b.value.value, str):
+                    docs[a.target.id] = b.value.value  # type: ignore[union-attr]
     return docs
 
 
