@@ -3,11 +3,13 @@
 Measures fleet-steps per second (one step of one whole fleet or one multi-agent env = 1) with
 random actions and a reset whenever an episode ends:
 
-1. the single Gymnasium env ``gcm_env/Academic-v0`` (4 robots) next to MPE2's ``simple_spread``
+1. the single Gymnasium env ``gcm_env/Academic-v1`` (4 robots; ``--env-id`` picks another
+   kinematic id) next to MPE2's newest ``simple_spread`` (``simple_spread_v4`` in mpe2 1.2,
+   ``_v3`` before; the version that ran is printed)
    (PettingZoo parallel API, continuous actions), run twice: with as many agents as our fleet
    and ``max_cycles`` equal to our ``max_episode_steps``, and at its defaults (N=3,
    ``max_cycles=25``). Target: at least 3x the faster of the two.
-2. the native vector env ``gymnasium.make_vec("gcm_env/Academic-v0", num_envs=1024,
+2. the native vector env ``gymnasium.make_vec("gcm_env/Academic-v1", num_envs=1024,
    vectorization_mode="vector_entry_point")`` (autoreset) next to VMAS ``navigation`` (4 agents)
    at 1024 envs on the CPU (torch), run with torch's default threads and with one thread (on a
    shared machine the default often loses). VMAS envs only end when every agent reaches its
@@ -19,9 +21,10 @@ up front from a seeded generator and cycled, so the figures measure the environm
 Gymnasium's ``Box.sample`` (about 30 us a call, once per agent for MPE2); ``--sampler space``
 calls ``action_space.sample()`` every step (torch.rand for VMAS), as a naive random agent does.
 Each measurement runs a short warm-up, then steps for ``--seconds`` of wall time; ``--rounds``
-interleaved rounds are run and each figure is the best of its rounds. The machine (platform,
-CPU, cores, load average, versions) is printed with the figures: the numbers are only comparable
-within one run. Peers that are not installed (``pip install -e ".[bench]"``) are reported as
+interleaved rounds are run and each figure is the best of its rounds. The headline figures are
+the ratios to the peers measured in the same run; the machine (platform, CPU, cores, load
+average, versions) is printed with the absolute figures, which are only comparable within one
+run. Peers that are not installed (``pip install -e ".[bench]"``) are reported as
 missing, not faked.
 
 Usage::
@@ -53,7 +56,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import write_json  # noqa: E402 - after the path set-up above
 from benchmarks.machine import machine  # noqa: E402
 
-ENV_ID = "gcm_env/Academic-v0"
+ENV_ID = "gcm_env/Academic-v1"  # --env-id
 
 
 @dataclass
@@ -142,12 +145,39 @@ def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0, sampler: str 
 # ----------------------------------------------------------------------------- peers
 
 
+def simple_spread_module():
+    """MPE2's newest ``simple_spread_vN`` module (mpe2 1.2 ships ``_v4``, older ones ``_v3``)
+    and its name; ``ImportError`` when mpe2 has none."""
+    import importlib
+    import pkgutil
+
+    import mpe2
+
+    found = [m.name for m in pkgutil.iter_modules(mpe2.__path__)]
+    names = sorted(
+        (n for n in found if n.startswith("simple_spread_v")),
+        key=lambda n: int(n.rsplit("_v", 1)[1]),
+    )
+    if not names:
+        raise ImportError("mpe2 has no simple_spread module", name="mpe2.simple_spread")
+    return importlib.import_module(f"mpe2.{names[-1]}"), names[-1]
+
+
+def _version(dist: str) -> str:
+    """The installed version of a distribution, or ``"missing"``."""
+    from importlib import metadata
+
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "missing"
+
+
 def bench_mpe2(
     seconds: float, n_agents: int, max_cycles: int, seed: int = 0, sampler: str = "pool"
 ) -> Result:
-    from mpe2 import simple_spread_v3
-
-    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=max_cycles, continuous_actions=True)
+    module, name = simple_spread_module()
+    env = module.parallel_env(N=n_agents, max_cycles=max_cycles, continuous_actions=True)
     env.reset(seed=seed)
     samplers = {
         a: _sampler(env.action_space(a), seed + i, sampler)
@@ -162,7 +192,7 @@ def bench_mpe2(
     n, dt = _timed(one, 1, seconds, warmup=50)
     env.close()
     note = f"N={n_agents} agents, continuous actions, max_cycles={max_cycles}"
-    return Result("MPE2 simple_spread_v3 (parallel)", n / dt, n, 1, dt, note)
+    return Result(f"MPE2 {_version('mpe2')} {name} (parallel)", n / dt, n, 1, dt, note)
 
 
 def bench_vmas(
@@ -211,13 +241,8 @@ def _try(fn: Callable[[], Result], name: str) -> Result:
 
 def machine_info() -> dict[str, object]:
     """Platform, CPU model, core count, load average and package versions."""
-    versions = {}
-    for mod in ("numpy", "gymnasium", "pettingzoo", "pymunk", "mpe2", "vmas", "torch"):
-        try:
-            m = __import__(mod)
-            versions[mod] = str(getattr(m, "__version__", getattr(m, "version", "?")))
-        except ImportError:
-            versions[mod] = "missing"
+    dists = ("numpy", "numba", "gymnasium", "pettingzoo", "pymunk", "mpe2", "vmas", "torch")
+    versions = {d: _version(d) for d in dists}
     info: dict[str, object] = machine(platform.processor() or "")
     info["loadavg"] = [round(x, 2) for x in os.getloadavg()]
     info["versions"] = versions
@@ -244,6 +269,7 @@ def _profile(seconds: float, num_envs: int) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global ENV_ID
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="wall time per measurement (s)")
     ap.add_argument("--num-envs", type=int, default=1024, help="fleets in the vector benchmarks")
@@ -256,7 +282,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=2, help="rounds; each figure is the best")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
     ap.add_argument("--profile", action="store_true", help="cProfile our envs instead")
+    ap.add_argument("--env-id", default="gcm_env/Academic-v1", help="our env (a kinematic id)")
     args = ap.parse_args(argv)
+    ENV_ID = args.env_id
     if args.profile:
         _profile(args.seconds, args.num_envs)
         return 0
@@ -282,9 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     for _ in range(max(1, args.rounds)):  # interleaved rounds, so load drift hits all alike
         for key, fn in runs.items():
             peer = key.split()[0]
-            r = _try(
-                fn, {"mpe2": "MPE2 simple_spread_v3", "vmas": "VMAS navigation"}.get(peer, key)
-            )
+            r = _try(fn, {"mpe2": "MPE2 simple_spread", "vmas": "VMAS navigation"}.get(peer, key))
             if key not in best or r.fleet_steps_per_s > best[key].fleet_steps_per_s:
                 best[key] = r
     info["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
@@ -308,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
         r = _ratio(ours, peer)
         ratios[label] = r
         verdict = "met" if r >= target else "MISSED"
-        print(f"{label:32s} {r:6.2f}x vs its fastest setting ({peer.note})")
+        print(f"{label:32s} {r:6.2f}x vs its fastest setting: {peer.name}, {peer.note}")
         print(f"{'':32s} target >= {target:g}x: {verdict}")
     if args.json is not None:
         info["sampler"] = smp
