@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.bench.cli import add_bench_commands
 from gcm_env import cli as core_cli
 from gcm_env.atomic import atomic_write_text
 
@@ -412,6 +413,7 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     p.add_argument("plan", metavar="PLAN.json", help="a plan written by `gcm plan`")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNG files")
     p.set_defaults(func=cmd_plot)
+    add_bench_commands(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:

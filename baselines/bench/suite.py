@@ -25,7 +25,7 @@ SUITE_DIR = SCENARIO_DIR / "suite"
 # name -> keyword arguments of gcm_env.generate.generate_forest (20 x 20 x 5 m unless given)
 GENERATED: dict[str, dict] = {
     **{f"dense-{d:g}": {"seed": 1, "density": d, "n_robots": 4} for d in (0.02, 0.04, 0.08)},
-    **{f"fleet-{n}": {"seed": 2, "density": 0.03, "n_robots": n} for n in (2, 3, 6, 8)},
+    **{f"fleet-{n}": {"seed": 2, "density": 0.03, "n_robots": n} for n in (2, 3, 4, 6, 8)},
 }
 HANDWRITTEN = ("planar_open", "enclosed")
 
