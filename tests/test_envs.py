@@ -247,9 +247,47 @@ def test_vector_env_equals_single_envs():
     assert n_done > 0  # the comparison went through at least one autoreset
 
 
-def test_vector_env_rejects_planar():
-    with pytest.raises(ValueError, match="kinematic3d"):
-        GCMVectorEnv(2, "planar_academic", dynamics="planar")
+def test_vector_env_rejects_unknown_dynamics():
+    with pytest.raises(ValueError, match="unknown dynamics"):
+        GCMVectorEnv(2, "planar_academic", dynamics="wheels")
+    with pytest.raises(ValueError, match="planar"):
+        GCMVectorEnv(2, "academic", drive="diff_drive")
+
+
+@pytest.mark.parametrize(
+    "env_id", ["gcm_env/PlanarAcademicDiffDrive-v1", "gcm_env/PlanarWarehouse-v0"]
+)
+def test_planar_vector_env_equals_single_envs(env_id):
+    """The planar ids' native vector env (one pymunk space per fleet) steps sub-env i exactly as
+    the single env reset with seed + i, through autoresets."""
+    b, seed, steps = 3, 2, 30
+    venv = gym.make_vec(
+        env_id, num_envs=b, vectorization_mode="vector_entry_point", max_episode_steps=12,
+        start_noise=0.1,
+    )  # fmt: skip
+    singles = [gym.make(env_id, max_episode_steps=12, start_noise=0.1) for _ in range(b)]
+    vobs, _ = venv.reset(seed=seed)
+    sobs = [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]
+    np.testing.assert_allclose(vobs, np.stack(sobs), atol=1e-6)
+    rng = np.random.default_rng(0)
+    done = np.zeros(b, bool)
+    n_done = 0
+    n_act = venv.single_action_space.shape[0]
+    for _ in range(steps):
+        act = rng.uniform(-1, 1, (b, n_act)).astype(np.float32)
+        vobs, vrew, vterm, vtrunc, _ = venv.step(act)
+        for i, env in enumerate(singles):
+            if done[i]:
+                o, _ = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, _ = env.step(act[i])
+            np.testing.assert_allclose(vobs[i], o, atol=1e-6)
+            np.testing.assert_allclose(vrew[i], r, atol=1e-9)
+            assert (vterm[i], vtrunc[i]) == (te, tr)
+            done[i] = te or tr
+            n_done += done[i]
+    assert n_done > 0  # through at least one autoreset (time limit 12)
 
 
 # ----------------------------------------------------------------------------- rendering

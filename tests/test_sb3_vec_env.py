@@ -77,7 +77,9 @@ def test_attributes_methods_and_curriculum_knob():
 
 def test_ids_without_a_native_vector_env_are_refused():
     with pytest.raises(ValueError, match="no native vector env"):
-        GCMSB3VecEnv("gcm_env/PlanarAcademic-v1", 2)
+        GCMSB3VecEnv("gcm_env/RandomForest-v1", 2)
+    planar = GCMSB3VecEnv("gcm_env/PlanarAcademic-v1", 2)  # pymunk fleets, batched world
+    assert planar.reset().shape == (2, planar.observation_space.shape[0])
     with pytest.raises(ValueError, match="same_step"):
         GCMSB3VecEnv(GCMVectorEnv(2, "academic"))
 

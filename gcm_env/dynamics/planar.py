@@ -46,7 +46,7 @@ from gcm_env.dynamics.base import check_action
 if TYPE_CHECKING:
     from gcm_env.scenario import Scenario
 
-__all__ = ["PlanarDynamics", "footprints"]
+__all__ = ["BatchedPlanar", "PlanarDynamics", "footprints"]
 
 Drive = Literal["holonomic", "diff_drive"]
 
@@ -378,3 +378,58 @@ class PlanarDynamics:
     def in_contact(self) -> np.ndarray:
         """``(n_robots,)`` bool: the robot touched anything during the last step."""
         return self._touching.copy()
+
+
+class BatchedPlanar:
+    """``B`` independent :class:`PlanarDynamics` fleets behind the batched interface of the
+    vector env (state ``(B, N, 4)``, ``reset(q0, mask)``).
+
+    pymunk has no batched step, so each fleet keeps its own space and steps in turn (the same
+    calls as a single fleet, hence bit-identical trajectories); what the batch saves is the
+    rest of the env step (measurement, scoring, observations), done once for all fleets.
+
+    Args:
+        scenario: the scenario of every fleet.
+        num_fleets: B (>= 1).
+        **kwargs: the arguments of :class:`PlanarDynamics`.
+    """
+
+    def __init__(self, scenario: Scenario, num_fleets: int, **kwargs) -> None:
+        if int(num_fleets) < 1:
+            raise ValueError(f"num_fleets must be >= 1, got {num_fleets!r}")
+        self.fleets = [PlanarDynamics(scenario, **kwargs) for _ in range(int(num_fleets))]
+        first = self.fleets[0]
+        self.n_robots, self.dt, self.action_dim = first.n_robots, first.dt, first.action_dim
+        self.drive, self.height = first.drive, first.height
+        start = np.asarray(scenario.start, dtype=np.float64)
+        for fleet in self.fleets:
+            fleet.reset(start)
+
+    def reset(self, q0: np.ndarray, mask: np.ndarray | None = None) -> None:
+        """Rebuild fleet i at ``q0[i]`` (``(B, N, 4)``) where ``mask`` (``(B,)`` bool) is set
+        (default: every fleet)."""
+        q0 = np.asarray(q0, dtype=np.float64)
+        rows = range(len(self.fleets)) if mask is None else np.flatnonzero(mask)
+        for i in rows:
+            self.fleets[i].reset(q0[i])
+
+    def step(self, action: np.ndarray) -> None:
+        """Advance every fleet by ``dt`` under ``action`` ``(B, N, action_dim)``."""
+        a = check_action(action, (len(self.fleets), self.n_robots, self.action_dim))
+        for fleet, a_i in zip(self.fleets, a, strict=True):
+            fleet.step(a_i)
+
+    @property
+    def q(self) -> np.ndarray:
+        """``(B, N, 4)``: x, y, z = ``height``, yaw."""
+        return np.stack([f.q for f in self.fleets])
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """``(B, N, 3)`` m/s."""
+        return np.stack([f.velocity for f in self.fleets])
+
+    @property
+    def yaw_rate(self) -> np.ndarray:
+        """``(B, N)`` rad/s."""
+        return np.stack([f.yaw_rate for f in self.fleets])

@@ -13,17 +13,17 @@ form), with ``max_cycles`` equal to ``max_episode_steps``.
 | ``gcm_env/Forest-v0`` | ``forest`` | ``kinematic3d`` | 600 | yes |
 | ``gcm_env/Open-v0`` | ``open`` (no obstacles) | ``kinematic3d`` | 400 | yes |
 | ``gcm_env/RandomForest-v0`` | generated at each reset | ``kinematic3d`` | 600 | no |
-| ``gcm_env/PlanarAcademic-v0`` | ``planar_academic`` | ``planar``, holonomic | 300 | no |
-| ``gcm_env/PlanarAcademicDiffDrive-v0`` | ``planar_academic`` | ``planar``, diff drive | 400 | no |
-| ``gcm_env/PlanarWarehouse-v0`` | ``warehouse`` | ``planar``, holonomic | 400 | no |
-| ``gcm_env/GCM-v0`` | ``scenario=`` name or path | any | 1000 | kinematic3d |
+| ``gcm_env/PlanarAcademic-v0`` | ``planar_academic`` | ``planar``, holonomic | 300 | yes |
+| ``gcm_env/PlanarAcademicDiffDrive-v0`` | ``planar_academic`` | ``planar``, diff | 400 | yes |
+| ``gcm_env/PlanarWarehouse-v0`` | ``warehouse`` | ``planar``, holonomic | 400 | yes |
+| ``gcm_env/GCM-v0`` | ``scenario=`` name or path | any | 1000 | yes |
 
 Every id also exists as ``-v1``: the same scenario and dynamics with the learnable task
 (``task_version=1``, :meth:`gcm_env.task.TaskConfig.v1`, whose ``horizon`` is the id's time
-limit) and the limits of ``_V1_STEPS`` (1000 steps for academic-sized scenarios, 2000 for the
+limit) and the v1 column of ``_TABLE`` (1000 steps for academic-sized scenarios, 2000 for the
 forests, until the planner expert's episode lengths are measured: the limits must be at least
-1.5 times its 95th percentile on each id). Native vector envs: the kinematic ids (the planar
-ids step pymunk per fleet and ``RandomForest`` has one obstacle field per fleet: see
+1.5 times its 95th percentile on each id). Every id but ``RandomForest`` has the native vector
+env (``RandomForest`` has one obstacle field per fleet: see
 :class:`~gcm_env.envs.vector_env.GCMVectorEnv`).
 
 ``RandomForest-v*`` draws a new :func:`gcm_env.generate.generate_forest` scenario (4 robots)
@@ -57,19 +57,19 @@ _TABLE: dict[str, tuple[dict, int, int, bool]] = {
         {"scenario": "planar_academic", "dynamics": "planar", "drive": "holonomic"},
         300,
         1000,
-        False,
+        True,
     ),
     "PlanarAcademicDiffDrive": (
         {"scenario": "planar_academic", "dynamics": "planar", "drive": "diff_drive"},
         400,
         1000,
-        False,
+        True,
     ),
     "PlanarWarehouse": (
         {"scenario": "warehouse", "dynamics": "planar", "drive": "holonomic"},
         400,
         1000,
-        False,
+        True,
     ),
     "GCM": ({}, 1000, 2000, True),
 }

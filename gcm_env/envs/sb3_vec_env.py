@@ -14,9 +14,9 @@ exactly as that per-env path (tests hold them equal on fixed actions).
 :func:`make_sb3_vec_env` adds SB3's ``VecMonitor`` (episode returns and lengths for the
 logger; SB3's ``rollout/success_rate`` comes from ``info["is_success"]``).
 
-Only the ids with a native vector env (the kinematic ones) have this path; for the planar ids
-and ``RandomForest`` use ``stable_baselines3.common.env_util.make_vec_env`` (the reason is in
-the :class:`~gcm_env.envs.vector_env.GCMVectorEnv` docstring).
+Every id with a native vector env has this path (all but ``RandomForest``, for which
+``stable_baselines3.common.env_util.make_vec_env`` remains; the reason is in the
+:class:`~gcm_env.envs.vector_env.GCMVectorEnv` docstring).
 """
 
 from __future__ import annotations
@@ -45,8 +45,8 @@ def _native(env_id: str, num_envs: int, kwargs: dict[str, Any]) -> GCMVectorEnv:
         raise ValueError(f"unknown env id {env_id!r}: {e}") from None
     if spec.vector_entry_point is None:
         raise ValueError(
-            f"{env_id} has no native vector env (planar dynamics step pymunk per fleet; "
-            "RandomForest has one obstacle field per fleet); use SB3's make_vec_env instead"
+            f"{env_id} has no native vector env (a generated scenario gives each fleet its own "
+            "obstacle field); use SB3's make_vec_env instead"
         )
     merged = {**spec.kwargs, **kwargs}
     merged.setdefault("max_episode_steps", spec.max_episode_steps)

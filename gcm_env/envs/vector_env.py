@@ -1,4 +1,4 @@
-"""Native Gymnasium vector env: B kinematic fleets stepped together by batched numpy/numba."""
+"""Native Gymnasium vector env: B fleets measured and scored together by batched numpy/numba."""
 
 from __future__ import annotations
 
@@ -13,7 +13,9 @@ from gymnasium.vector.utils import batch_space
 
 from gcm_env.dynamics.base import check_action
 from gcm_env.dynamics.kinematic3d import BatchedKinematic3D
+from gcm_env.dynamics.planar import BatchedPlanar
 from gcm_env.envs.common import (
+    DYNAMICS,
     ScenarioLike,
     check_start,
     check_start_noise,
@@ -39,8 +41,10 @@ def _replace_rows(state, fresh, mask: np.ndarray) -> None:
 
 
 class GCMVectorEnv(VectorEnv):
-    """``num_envs`` copies of :class:`~gcm_env.envs.gym_env.GCMEnv` (``kinematic3d``) in one
-    batched simulation.
+    """``num_envs`` copies of :class:`~gcm_env.envs.gym_env.GCMEnv` in one batched simulation
+    (``kinematic3d`` fleets integrate in one compiled loop; ``planar`` fleets step their own
+    pymunk spaces in turn, :class:`~gcm_env.dynamics.planar.BatchedPlanar`; the world and the
+    task run once for the batch either way).
 
     Sub-env ``i`` behaves exactly as a ``GCMEnv`` made with the same arguments, reset with seed
     ``seed + i`` and stepped with ``actions[i]``: the same observations, rewards,
@@ -50,10 +54,10 @@ class GCMVectorEnv(VectorEnv):
 
     ## Spaces
 
-    ``single_action_space = Box(-1, 1, (4N,), float32)`` and ``single_observation_space =
-    Box(-1, 1, (obs_dim,), float32)`` as in ``GCMEnv``; ``action_space`` and
-    ``observation_space`` add a leading axis of ``num_envs``. Actions of shape
-    ``(num_envs, N, 4)`` are accepted too; NaN, inf or a wrong shape raise ``ValueError``.
+    ``single_action_space = Box(-1, 1, (N * action_dim,), float32)`` and
+    ``single_observation_space = Box(-1, 1, (obs_dim,), float32)`` as in ``GCMEnv``;
+    ``action_space`` and ``observation_space`` add a leading axis of ``num_envs``. Actions of shape
+    ``(num_envs, N, action_dim)`` are accepted too; NaN, inf or a wrong shape raise ``ValueError``.
 
     ## Autoreset
 
@@ -84,16 +88,15 @@ class GCMVectorEnv(VectorEnv):
     ``task_config``, ``task_version``, ``horizon`` (v1: ``max_episode_steps`` unless given),
     ``curriculum``, ``start_noise``, ``render_mode`` (``"rgb_array"``: a frame of sub-env 0)
     and ``render_size`` as in ``GCMEnv``; ``max_episode_steps``; ``autoreset_mode``.
-    ``dynamics`` must be ``"kinematic3d"``. Why not the others: the planar ids step pymunk, one
-    physics space per fleet in Python, so a batch would only loop over ``B`` single simulations
-    (use ``vectorization_mode="sync"`` or SB3's ``SubprocVecEnv``); ``RandomForest`` draws a new
-    obstacle field per fleet and episode, while the batched GCM kernel evaluates every fleet
-    against one field.
+    ``dynamics`` and ``drive`` as in ``GCMEnv``. Not for generated scenarios
+    (``RandomForest``): each fleet would have its own obstacle field and the batched GCM kernel
+    evaluates every fleet against one field, so a batch would be ``B`` separate evaluations; use
+    ``gymnasium.make_vec(..., vectorization_mode="sync")`` or SB3's ``SubprocVecEnv`` there.
 
     ## Version history
 
     * v1: ``task_version=1`` (the ``-v1`` ids' learnable task); ``autoreset_mode="same_step"``,
-      the ``start`` option and the curriculum (on every version).
+      the ``start`` option, the curriculum and the planar dynamics (on every version).
     * v0: initial release.
     """
 
@@ -109,6 +112,7 @@ class GCMVectorEnv(VectorEnv):
         scenario: ScenarioLike = "academic",
         *,
         dynamics: str = "kinematic3d",
+        drive: str = "holonomic",
         dt: float = 0.1,
         v_max: float = 1.0,
         yaw_rate_max: float = 1.0,
@@ -123,11 +127,8 @@ class GCMVectorEnv(VectorEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 480),
     ) -> None:
-        if dynamics != "kinematic3d":
-            raise ValueError(
-                f"the native vector env steps dynamics='kinematic3d' only, got {dynamics!r}; "
-                "use gymnasium.make_vec(..., vectorization_mode='sync') for the others"
-            )
+        if dynamics not in DYNAMICS:
+            raise ValueError(f"unknown dynamics {dynamics!r}; known: {DYNAMICS}")
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -156,9 +157,18 @@ class GCMVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
         n = self.scenario.n_robots
-        self.dynamics = BatchedKinematic3D(
-            b, n, dt=dt, v_max=v_max, yaw_rate_max=yaw_rate_max, **dict(dynamics_kwargs or {})
-        )
+        kw = dict(dynamics_kwargs or {})
+        if dynamics == "kinematic3d":
+            if drive != "holonomic":
+                raise ValueError(f"drive={drive!r} applies to dynamics='planar' only")
+            self.dynamics = BatchedKinematic3D(
+                b, n, dt=dt, v_max=v_max, yaw_rate_max=yaw_rate_max, **kw
+            )
+        else:
+            self.dynamics = BatchedPlanar(
+                self.scenario, b, dt=dt, drive=drive, v_max=v_max, yaw_rate_max=yaw_rate_max, **kw
+            )
+        self.planar = dynamics == "planar"
         self.world, self.task = make_world_task(
             self.scenario, self.dynamics, self.task_config, v_max
         )
@@ -168,7 +178,7 @@ class GCMVectorEnv(VectorEnv):
             "autoreset_mode": mode,
         }
         self.autoreset_mode = mode
-        self._action_shape = (b, n, self.dynamics.action_dim)
+        self._action_shape = (b, n, int(self.dynamics.action_dim))
         self.single_action_space = spaces.Box(
             -1.0, 1.0, (n * self.dynamics.action_dim,), dtype=np.float32
         )
@@ -197,6 +207,7 @@ class GCMVectorEnv(VectorEnv):
                 start_noise=self.start_noise,
                 start=None if start is None else start[i],
                 curriculum=self.curriculum,
+                planar=self.planar,
             )
         return q0
 
