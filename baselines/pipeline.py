@@ -287,7 +287,11 @@ class PipelineConfig:
             path; smoothing and shortcutting get what is left and stop early when it runs out.
         max_iterations: planner iteration budget (``None``: none).
         neb_iters: NEB sweeps (0 skips NEB).
-        shortcut_iters: shortcut attempts (0 skips shortcutting).
+        shortcut_iters: shortcut attempts per round (0 skips shortcutting).
+        shortcut_rounds: rounds of shortcutting, each followed by ``neb_iters`` NEB sweeps on
+            the shortened path (shortcuts cut length, NEB then lowers the average cost again).
+            The final path is the shortest round result whose average cost is at most the
+            NEB stage's (the NEB path itself if none is).
         margin: clearance kept from every bound by the planner, NEB, the shortcutter and the
             corner blends, m.
         resolution: validity checking resolution, m of motion of any robot.
@@ -303,7 +307,8 @@ class PipelineConfig:
     time_limit: float | None = 60.0
     max_iterations: int | None = None
     neb_iters: int = 10
-    shortcut_iters: int = 300
+    shortcut_iters: int = 600
+    shortcut_rounds: int = 2
     margin: float = 0.05
     resolution: float = 0.05
     limits: TrajectoryLimits = field(default_factory=TrajectoryLimits)
@@ -325,7 +330,7 @@ class PipelineConfig:
             )
         if self.time_limit is None and self.max_iterations is None:
             raise ValueError("PipelineConfig needs time_limit and/or max_iterations")
-        for name in ("neb_iters", "shortcut_iters"):
+        for name in ("neb_iters", "shortcut_iters", "shortcut_rounds"):
             v = getattr(self, name)
             if int(v) != v or v < 0:
                 raise ValueError(f"PipelineConfig.{name} = {v!r} must be a whole number >= 0")
@@ -467,9 +472,27 @@ def run_pipeline(
     smoothed = _neb(problem, inner, cfg, rng_neb, left, stopped, progress, stats)
     timings["smooth"] = time.perf_counter() - t0 - timings["plan"]
 
-    # 3. Shortcuts.
+    # 3. Rounds of shortcuts, each followed by NEB on the shorter path.
     t1 = time.perf_counter()
-    path = _shortcut(problem, smoothed, cfg, rng_cut, left, stopped, progress, stats)
+    path = smoothed
+    rounds = []
+    stats["shortcut"] = {"rounds": rounds}
+    reference = problem.objective.path_cost(smoothed)
+    best, best_len = smoothed, reference.length
+    for rng_round in rng_cut.spawn(cfg.shortcut_rounds):
+        rng_sc, rng_nb = rng_round.spawn(2)
+        info: dict[str, Any] = {}
+        rounds.append(info)
+        path = _shortcut(problem, path, cfg, rng_sc, left, stopped, progress, info)
+        path = _neb(problem, path, cfg, rng_nb, left, stopped, None, info)
+        pc = problem.objective.path_cost(path)
+        info.update(mean_cost=pc.mean, length=pc.length)
+        # Keep the shortest result that is not costlier on average than NEB alone.
+        if pc.mean <= reference.mean and pc.length < best_len:
+            best, best_len = path, pc.length
+        if "skipped" in info.get("shortcut", {}):
+            break
+    path = best
     timings["shortcut"] = time.perf_counter() - t1
 
     def full(p: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ Each iteration draws two waypoints ``i < j`` (at least one waypoint apart) from 
 * it does not raise the path's cost integral: the planner's
   :class:`~baselines.cost.GCMObjective` ``motion_cost`` of the new local path is at most the sum
   over the local paths it replaces (both computed on the checker's configurations);
-* with ``keep_mean`` (default), it does not raise the path's average cost either (the cost
+* with ``keep_mean``, it does not raise the path's average cost either (the cost
   integral divided by the arc length in the space of all robot positions): a shortcut through a
   costlier region may lower the integral by being shorter while raising the mean, the figure
   the paper reports.
@@ -35,19 +35,31 @@ class ShortcutParams:
 
     Attributes:
         iterations: attempts (random waypoint pairs), >= 0.
-        keep_mean: also refuse a shortcut that raises the path's average cost.
+        keep_mean: also refuse a shortcut that raises the path's average cost (off by default:
+            the pipeline re-runs NEB after shortcutting, which brings the average down on the
+            shorter path; with it on, ``academic`` paths hardly shorten).
         max_failures: stop after this many refused attempts in a row (``None``: never).
+        partial: share of attempts that straighten one robot only (the others keep their
+            motion), like OMPL's ``partialShortcutPath`` on one component of a compound state.
+        window: half of the attempts pick ``j`` within ``i + 2 .. i + window + 1`` (local
+            corners, mostly valid); the other half anywhere after ``i``.
     """
 
-    iterations: int = 300
-    keep_mean: bool = True
-    max_failures: int | None = 100
+    iterations: int = 600
+    keep_mean: bool = False
+    max_failures: int | None = 150
+    partial: float = 0.5
+    window: int = 8
 
     def __post_init__(self) -> None:
         if int(self.iterations) != self.iterations or self.iterations < 0:
             raise ValueError(f"ShortcutParams.iterations = {self.iterations!r} must be >= 0")
         if self.max_failures is not None and not self.max_failures >= 1:
             raise ValueError(f"ShortcutParams.max_failures = {self.max_failures!r} must be >= 1")
+        if not 0 <= self.partial <= 1:
+            raise ValueError(f"ShortcutParams.partial = {self.partial!r} must be in [0, 1]")
+        if int(self.window) != self.window or self.window < 1:
+            raise ValueError(f"ShortcutParams.window = {self.window!r} must be >= 1")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -195,8 +207,14 @@ class Shortcutter:
             res.iterations += 1
             m = len(work)
             i = int(rng.integers(0, m - 2))
-            j = int(rng.integers(i + 2, m))
-            if self._try(work, seg_cost, seg_len, i, j, res):
+            far = rng.random() < 0.5
+            j = int(rng.integers(i + 2, m if far else min(m, i + 2 + prm.window)))
+            if rng.random() < prm.partial:
+                robot = int(rng.integers(0, work[0].shape[0]))
+                ok = self._try_robot(work, seg_cost, seg_len, i, j, robot, res)
+            else:
+                ok = self._try(work, seg_cost, seg_len, i, j, res)
+            if ok:
                 fails = 0
             else:
                 fails += 1
@@ -210,6 +228,56 @@ class Shortcutter:
             callback(res.iterations, res)
         return res
 
+    def _accepts(self, seg_cost, seg_len, i, j, new_cost, new_len, res) -> bool:
+        """Whether new local paths of total cost / length replace those of ``i .. j``."""
+        old_cost = float(sum(seg_cost[i:j]))
+        if new_cost > old_cost:
+            res.refused_cost += 1
+            return False
+        if self.params.keep_mean:
+            total_c, total_l = float(sum(seg_cost)), float(sum(seg_len))
+            new_total_l = total_l - float(sum(seg_len[i:j])) + new_len
+            # mean_new <= mean_old  <=>  C_new * L_old <= C_old * L_new (lengths > 0)
+            c_new_total = total_c - old_cost + new_cost
+            if new_total_l > 0 and c_new_total * total_l > total_c * new_total_l:
+                res.refused_cost += 1
+                return False
+        return True
+
+    def _try_robot(self, work, seg_cost, seg_len, i, j, robot, res) -> bool:
+        """Move robot ``robot`` onto the straight line from waypoint ``i`` to ``j``.
+
+        Its intermediate positions keep their share of its old arc length, so it keeps its
+        pace relative to the fleet; the other robots are unchanged.
+        """
+        sub = np.array(work[i : j + 1])
+        p = sub[:, robot, :3]
+        steps = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        total = float(steps.sum())
+        if total <= 1e-12:
+            res.refused_cost += 1
+            return False
+        frac = np.concatenate([[0.0], np.cumsum(steps)]) / total
+        new = sub.copy()
+        new[:, robot, :3] = p[0] + frac[:, None] * (p[-1] - p[0])
+        if np.allclose(new, sub, rtol=0.0, atol=1e-12):
+            res.refused_cost += 1
+            return False
+        valid, cost = path_segment_costs(self.checker, self.objective, new)
+        if not np.all(valid):
+            res.refused_invalid += 1
+            return False
+        lens = _lengths(new)
+        if not self._accepts(seg_cost, seg_len, i, j, float(cost.sum()), float(lens.sum()), res):
+            return False
+        for k in range(1, len(new) - 1):
+            work[i + k] = new[k]
+        seg_cost[i:j] = list(cost)
+        seg_len[i:j] = list(lens)
+        res.accepted += 1
+        res.extra["partial"] = res.extra.get("partial", 0) + 1
+        return True
+
     def _try(self, work, seg_cost, seg_len, i: int, j: int, res: ShortcutResult) -> bool:
         """Replace waypoints ``i + 1 .. j - 1`` by the direct local path if allowed."""
         a, b = work[i], work[j]
@@ -218,20 +286,9 @@ class Shortcutter:
             res.refused_invalid += 1
             return False
         new_cost = self.objective.motion_cost(mc.configs, mc.costs)
-        old_cost = float(sum(seg_cost[i:j]))
-        if new_cost > old_cost:
-            res.refused_cost += 1
-            return False
         new_len = float(_lengths(np.stack([a, b]))[0])
-        if self.params.keep_mean:
-            total_c, total_l = float(sum(seg_cost)), float(sum(seg_len))
-            old_len = float(sum(seg_len[i:j]))
-            new_total_l = total_l - old_len + new_len
-            # mean_new <= mean_old  <=>  C_new * L_old <= C_old * L_new (lengths > 0)
-            c_new_total = total_c - old_cost + new_cost
-            if new_total_l > 0 and c_new_total * total_l > total_c * new_total_l:
-                res.refused_cost += 1
-                return False
+        if not self._accepts(seg_cost, seg_len, i, j, new_cost, new_len, res):
+            return False
         del work[i + 1 : j]
         seg_cost[i:j] = [new_cost]
         seg_len[i:j] = [new_len]

@@ -84,6 +84,43 @@ TRANSITIONS = ("enhanced", "original")
 CONNECTS = ("greedy", "direct")
 
 
+def relabel_toward(q_from: np.ndarray, q_to: np.ndarray, max_passes: int = 64) -> np.ndarray:
+    """Permute the robots of each ``q_to[k]`` so that no swap of two reduces the step from
+    ``q_from[k]`` (sum of squared position displacements): a 2-swap optimal assignment.
+
+    Args:
+        q_from: (K, N, 4) configurations the steps start from.
+        q_to: (K, N, 4) targets whose robots are interchangeable.
+        max_passes: at most this many improving swaps per target (each strictly shortens).
+
+    Returns:
+        (K, N, 4) the targets with their rows permuted.
+    """
+    q_to = np.array(q_to, dtype=float)
+    k, n = q_to.shape[:2]
+    if n < 2 or k == 0:
+        return q_to
+    a, b = np.triu_indices(n, 1)
+    rows = np.arange(k)
+    d2 = np.sum((q_from[:, :, None, :3] - q_to[:, None, :, :3]) ** 2, axis=-1)  # (K, N, N)
+    perm = np.tile(np.arange(n), (k, 1))  # robot i takes the sample's position perm[i]
+    for _ in range(max_passes):
+        pa, pb = perm[:, a], perm[:, b]
+        gain = (
+            d2[rows[:, None], a, pa]
+            + d2[rows[:, None], b, pb]
+            - d2[rows[:, None], a, pb]
+            - d2[rows[:, None], b, pa]
+        )
+        best = np.argmax(gain, axis=1)
+        todo = gain[rows, best] > 1e-12
+        if not todo.any():
+            break
+        r, ia, ib = rows[todo], a[best[todo]], b[best[todo]]
+        perm[r, ia], perm[r, ib] = perm[r, ib], perm[r, ia]
+    return q_to[rows[:, None], perm]
+
+
 @dataclass(frozen=True)
 class TRRTParams:
     """Tunables of T-RRT, with units and defaults.
@@ -126,6 +163,14 @@ class TRRTParams:
         range_fraction: enhanced test: ``T <- T / 2**((c_j - c_i) / (range_fraction * range))``.
         n_fail_max: original test: double ``T`` after this many consecutive failures.
         cost_threshold: reject any new node costlier than this (default: no threshold).
+        relabel_samples: give a sample's robot positions to the robots of its nearest node so
+            that no swap of two robots would shorten the step (:func:`relabel_toward`).
+            The samplers' robots are interchangeable (the GCM chain order is a random
+            permutation), so this changes which robot goes where, not where samples fall.
+            Straight steps toward such a labelling do not make robots cross (the pairwise
+            optimality behind Turpin et al.'s CAPT), which on a plane, where robots cannot pass
+            over one another, would always break a keep-out distance. ``None`` (default): on
+            planar spaces only, so 3D results stay those of the paper's planner.
         initial_capacity: preallocated nodes per tree (grows by doubling).
         batch_size: iterations prepared at once (speed only; see the module docstring).
     """
@@ -145,6 +190,7 @@ class TRRTParams:
     range_fraction: float = 0.1
     n_fail_max: int = 10
     cost_threshold: float = math.inf
+    relabel_samples: bool | None = None
     initial_capacity: int = 1024
     batch_size: int = 16
 
@@ -408,6 +454,9 @@ class TRRT:
                 near[sel], near_d2[sel] = s.trees[ti].nearest_many(q_rand[sel])
                 n_at[sel] = s.trees[ti].n
         q_near = np.stack([s.trees[tree_of[i]].q[near[i]] for i in range(k)])
+        if self._relabel:
+            free = np.flatnonzero(~biased)  # the goal and the other root keep their labels
+            q_rand[free] = relabel_toward(q_near[free], q_rand[free])
 
         # 3. Steps of at most delta, and 4a. the validity of their ends in one call.
         q_new, reached = self.space.steer_many(q_near, q_rand, p.delta)
@@ -431,6 +480,11 @@ class TRRT:
             if s.connection is not None and self._stop_on_connection():
                 return ""
         return ""
+
+    @property
+    def _relabel(self) -> bool:
+        r = self.params.relabel_samples
+        return self.space.fixed_height is not None if r is None else bool(r)
 
     def _sample_batch(self, rng: np.random.Generator, k: int) -> np.ndarray:
         batch = getattr(self.sampler, "sample_batch", None)

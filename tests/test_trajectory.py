@@ -118,3 +118,147 @@ def test_degenerate_and_bad_inputs():
         one.sample(0.0)
     with pytest.raises(TypeError):
         time_parameterise(np.zeros((2, 2, 4)), TrajectoryLimits(), v_max=2.0)
+
+
+# ----------------------------------------------------------------------------- blended
+
+
+from baselines.trajectory import BlendedTrajectory, blended_trajectory  # noqa: E402
+
+
+def _fd_blended(traj, dt: float):
+    """Speed, acceleration, yaw rate and yaw acceleration by finite differences of ``at``."""
+    ts = np.arange(0.0, traj.duration, dt)
+    q = traj.at(ts)
+    yaw = np.unwrap(q[..., 3], axis=0)
+    v = np.diff(q[..., :3], axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    w = np.diff(yaw, axis=0) / dt
+    return (
+        np.linalg.norm(v, axis=-1),
+        np.linalg.norm(a, axis=-1),
+        np.abs(w),
+        np.abs(np.diff(w, axis=0) / dt),
+    )
+
+
+@pytest.mark.parametrize("limits", [TrajectoryLimits(), TrajectoryLimits(0.5, 2.0, 0.7)])
+def test_blended_limits_hold_by_finite_differences(wiggly, limits):
+    traj = blended_trajectory(wiggly, limits)
+    speed, acc, yaw_rate, yaw_acc = _fd_blended(traj, 1e-3)
+    assert speed.max() <= limits.v_max * (1 + 1e-6)
+    assert yaw_rate.max() <= limits.yaw_rate_max * (1 + 1e-6)
+    # second differences at 1 ms resolve the piecewise-constant s'' up to one switch per step
+    assert np.percentile(acc, 99.9) <= limits.a_max * 1.01
+    yaw_acc_max = limits.a_max * limits.yaw_rate_max / limits.v_max
+    assert np.percentile(yaw_acc, 99.9) <= yaw_acc_max * 1.01
+    assert traj.info["blends"] > 0 and traj.info["time_scale"] < 1.05
+
+
+def test_blended_velocity_is_continuous_and_matches_positions(wiggly):
+    traj = blended_trajectory(wiggly, TrajectoryLimits())
+    dt = 1e-3
+    ts = np.arange(0.0, traj.duration, dt)
+    v = traj.velocity(ts)
+    # no jump: between samples 1 ms apart the velocity changes by at most a_max * dt
+    assert np.abs(np.diff(v[..., :3], axis=0)).max() <= 1.0 * dt * 1.05
+    q = traj.at(ts)
+    fd = (q[2:, :, :3] - q[:-2, :, :3]) / (2 * dt)
+    assert np.allclose(fd, v[1:-1, :, :3], atol=2e-3)
+    acc = traj.acceleration(ts)
+    fda = (v[2:, :, :3] - v[:-2, :, :3]) / (2 * dt)
+    close = np.isclose(fda, acc[1:-1, :, :3], atol=2e-2).all(axis=(1, 2))
+    assert close.mean() > 0.99  # away from the (finitely many) acceleration switches
+    assert np.allclose(traj.velocity(0.0), 0.0) and np.allclose(traj.velocity(traj.duration), 0)
+
+
+def test_blended_ends_exactly_and_keeps_the_shape(wiggly):
+    traj = blended_trajectory(wiggly, TrajectoryLimits())
+    np.testing.assert_allclose(traj.at(0.0), _unique(wiggly)[0], atol=1e-12)
+    end = traj.at(traj.duration)
+    np.testing.assert_allclose(end[:, :3], wiggly[-1, :, :3], atol=1e-12)
+    np.testing.assert_allclose(np.cos(end[:, 3]), np.cos(wiggly[-1, :, 3]), atol=1e-12)
+    assert traj.times.shape == (len(traj.waypoints),) and np.all(np.diff(traj.times) > 0)
+    t, q = traj.sample(0.1)
+    assert t[-1] == pytest.approx(traj.duration) and q.shape == (len(t), 3, 4)
+    # and it is much faster than stopping at every corner
+    assert traj.duration < time_parameterise(wiggly).duration
+
+
+def _unique(q):
+    keep = np.ones(len(q), dtype=bool)
+    keep[1:] = np.any(q[1:] != q[:-1], axis=(1, 2))
+    return q[keep]
+
+
+def test_invalid_blends_fall_back_to_stopping_at_the_corner(wiggly):
+    """A checker that refuses everything off the polyline: every bent corner is a stop."""
+    calls = []
+
+    def refuse(q):
+        calls.append(len(q))
+        return np.zeros(len(q), dtype=bool)
+
+    traj = BlendedTrajectory(wiggly, TrajectoryLimits(), refuse, max_halvings=2)
+    assert len(calls) == 3  # the first try and two halvings
+    assert traj.info["blends"] == 0 and traj.info["stops"] > 0
+    # then the fleet passes through every waypoint, at rest at the bent ones
+    for k, t in enumerate(traj.times):
+        np.testing.assert_allclose(traj.at(t)[:, :3], traj.waypoints[k, :, :3], atol=1e-6)
+    stopped = np.linalg.norm(traj.velocity(traj.times)[..., :3], axis=-1).max(-1)
+    assert np.sum(stopped < 1e-6) >= traj.info["stops"] + 2
+    assert traj.duration == pytest.approx(time_parameterise(wiggly).duration, rel=0.02)
+
+
+def test_blends_are_checked_and_halved_where_refused(wiggly):
+    """Refusing deep corner cuts: the blends shrink until they stay close to the corners."""
+    base = blended_trajectory(wiggly, TrajectoryLimits())
+    corners = _unique(wiggly)[1:-1, :, :3]
+
+    def near_corner_or_segment(q):
+        # valid where no robot is farther than 0.05 m from the polyline's vertex set hull proxy:
+        # distance of each robot to its nearest waypoint, or to the straight segments
+        p = _unique(wiggly)[..., :3]
+        a, b = p[:-1], p[1:]
+        d = b - a
+        x = q[:, None, :, :3]
+        t = np.clip(np.sum((x - a) * d, -1) / np.maximum(np.sum(d * d, -1), 1e-12), 0, 1)
+        dist = np.linalg.norm(x - (a + t[..., None] * d), axis=-1).min(axis=1)
+        return np.all(dist <= 0.05, axis=-1)
+
+    traj = BlendedTrajectory(wiggly, TrajectoryLimits(), near_corner_or_segment, max_halvings=8)
+    assert traj.info["halvings"] > 0
+    assert traj.duration > base.duration
+    ts = np.linspace(0, traj.duration, 3000)
+    assert near_corner_or_segment(traj.at(ts)).all()
+    assert corners.shape[0] >= traj.info["blends"]
+
+
+@pytest.mark.parametrize("n_robots", [2, 5, 12])
+def test_blended_any_fleet_size_and_yaw_across_pi(n_robots):
+    rng = np.random.default_rng(n_robots)
+    q = np.cumsum(rng.normal(0.0, 0.8, (8, n_robots, 4)), axis=0)
+    q[..., 3] = _wrap(np.pi - 0.1 + np.arange(8)[:, None] * 0.15 * rng.choice([-1, 1], n_robots))
+    lim = TrajectoryLimits(v_max=0.8, a_max=0.6, yaw_rate_max=0.5)
+    traj = blended_trajectory(q, lim)
+    speed, _, yaw_rate, _ = _fd_blended(traj, 2e-3)
+    assert speed.max() <= lim.v_max * (1 + 1e-6)
+    assert yaw_rate.max() <= lim.yaw_rate_max * (1 + 1e-6)  # no 2 pi jump when crossing pi
+    assert traj.at(traj.duration).shape == (n_robots, 4)
+
+
+def test_blended_degenerate_inputs():
+    one = np.zeros((1, 2, 4))
+    traj = blended_trajectory(one)
+    assert (
+        traj.duration == 0.0 and np.allclose(traj.at(1.0), 0) and np.allclose(traj.velocity(0), 0)
+    )
+    still = np.zeros((3, 2, 4))
+    assert blended_trajectory(still).duration == 0.0
+    line = np.zeros((2, 1, 4))
+    line[1, 0, 0] = 4.0  # 4 m: accelerate 1 s, cruise 3 s at 1 m/s, brake 1 s
+    assert blended_trajectory(line).duration == pytest.approx(5.0, rel=2e-3)
+    with pytest.raises(ValueError, match="shape"):
+        blended_trajectory(np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="blend_fraction"):
+        blended_trajectory(line, blend_fraction=0.9)
