@@ -62,7 +62,7 @@ assert _P["xi"] == XI and _P["d_M"] == DMM
 # ----------------------------------------------------------------------------- ramps
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _rise(x, a, b, k):
     if x <= a:
         return 0.0
@@ -71,7 +71,7 @@ def _rise(x, a, b, k):
     return 0.5 * k * (1.0 - math.cos(math.pi * (x - a) / (b - a)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _drise(x, a, b, k):
     if x <= a or x >= b:
         return 0.0
@@ -94,7 +94,7 @@ def fall(x: np.ndarray, a: float, b: float, k: float) -> np.ndarray:
 # ----------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _pair_terms(prm, dx, dy, dz):
     """Range, preferred-distance and robot-robot weights of one pair, and the raw distances."""
     dxy = math.sqrt(dx * dx + dy * dy)
@@ -128,7 +128,7 @@ def _link_clearance(kind, center, ext, rot, lo, hi, cap, pi, pj):
     return best, kb, tb, bx, by, bz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _point_gap(lo, hi, p):
     gx = max(lo[0] - p[0], p[0] - hi[0], 0.0)
     gy = max(lo[1] - p[1], p[1] - hi[1], 0.0)
@@ -385,7 +385,9 @@ def _jacobi_fiedler(L, want_vec, vec):
     through numpy, and as accurate (Jacobi is backward stable). L is overwritten.
     """
     n = L.shape[0]
-    V = np.eye(n)
+    V = np.zeros((n, n))  # the identity, written out: np.eye costs compile time
+    for i in range(n):
+        V[i, i] = 1.0
     for _ in range(60):
         off = 0.0
         for p in range(n - 1):
@@ -438,7 +440,9 @@ def _spectrum(L, ok, prm, want_vec, lam, cost, valid, vec):
     """lambda2 (snapped to 0 below _LAMBDA2_ZERO), cost, validity and v2 of each L (B, N, N)."""
     work = np.empty_like(L[0])
     for b in range(L.shape[0]):
-        work[:, :] = L[b]
+        for i in range(L.shape[1]):  # element-wise: a slice copy compiles a shape-error path
+            for j in range(L.shape[2]):
+                work[i, j] = L[b, i, j]
         x = _jacobi_fiedler(work, want_vec, vec[b])
         x = 0.0 if x < _LAMBDA2_ZERO else x
         lam[b] = x
@@ -642,11 +646,14 @@ class GCMModel:
                         f"robot {i} at {_fmt(pi)} is outside the bounds "
                         f"{_fmt(self.bounds.lo)} to {_fmt(self.bounds.hi)}"
                     )
-        d_obs = self.field.point_distances(p)
-        for i, k in zip(*np.nonzero(d_obs <= prm.d_m), strict=True):
+        # nearest-obstacle distances first (the kernel the world also uses: one compile less
+        # on first use), per-obstacle distances only for a robot that is too close
+        for i in np.flatnonzero(self.field.min_clearance(p) <= prm.d_m):
+            d_i = self.field.point_distances(p[i])
+            k = int(np.argmin(d_i))
             o = self.field.obstacles[k]
             return (
-                f"robot {i} at {_fmt(p[i])} is {d_obs[i, k]:.3f} m from obstacle {k} "
+                f"robot {i} at {_fmt(p[i])} is {d_i[k]:.3f} m from obstacle {k} "
                 f"({type(o).__name__.lower()} at {_fmt(o.center)}), within d_m = {prm.d_m}"
             )
         n = len(p)

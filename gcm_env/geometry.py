@@ -30,7 +30,7 @@ _BISECTION_STEPS = 36  # segment parameter resolved to 2**-36 (distance is C1 at
 # ----------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _project(kind, c, ext, cs, sn, px, py, pz):
     """Closest point of one solid to the point p (p itself when inside)."""
     dx, dy, dz = px - c[0], py - c[1], pz - c[2]
