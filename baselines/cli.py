@@ -1,23 +1,27 @@
 """The ``gcm`` command: the core's subcommands plus ``plan`` and ``plot``.
 
-* ``gcm plan SCENARIO [--seed S] [--time-limit SECONDS] [--neb-iters K]
-  [--planner trrt|trrt-mono|atrrt] [--sampler gcm|standard] [--dt 0.1] --out PLAN.json``
-  plans start to goal (T-RRT by default), smooths the raw path with ``K`` NEB sweeps,
-  time-parameterises it (``--v-max``, ``--a-max``) and writes ``PLAN.json`` atomically.
-  Exit codes: 0 with a valid path, 3 when no path was found within the budget (nothing is
-  written), 2 on bad input. Ctrl-C stops the search (or the smoothing) and writes the best
-  result so far; before T-RRT has a path there is none, and the exit code is 3.
+* ``gcm plan SCENARIO [--seed S] [--time-limit SECONDS] [--neb-iters K] [--shortcut-iters K]
+  [--shortcut-rounds R] [--margin M] [--planner trrt|trrt-mono|atrrt] [--sampler gcm|standard]
+  [--dt 0.1] --out PLAN.json`` runs :func:`baselines.pipeline.run_pipeline`: plans start to
+  goal (T-RRT by default) keeping ``--margin`` m from the bounds, smooths with ``K`` NEB sweeps,
+  shortcuts, builds a continuous-velocity trajectory (``--v-max``, ``--a-max``) and writes
+  ``PLAN.json`` atomically. ``--time-limit`` bounds planning, smoothing and shortcutting
+  together. ``--out`` is checked before any planning. Exit codes: 0 with a valid path, 3 when
+  no path was found within the budget (nothing is written), 2 on bad input. The first Ctrl-C
+  (at any stage up to the write) stops the stage in progress and writes the best result so
+  far; before T-RRT has a path there is none, and the exit code is 3.
 * ``gcm plot PLAN.json --out DIR`` draws the paper's figures for a plan
   (:func:`baselines.plots.plot_plan`).
 
 ``PLAN.json`` holds ``scenario`` (name), ``scenario_path``, ``seed``, ``planner``, ``sampler``,
 ``waypoints`` (M x N x 4: x, y, z in m, yaw in rad; the trajectory sampled every ``dt`` plus
-every waypoint of the path, so consecutive samples lie on one checked local path), ``times``
-(M, s), ``lambda2`` and ``cost`` (M each), ``path`` (the smoothed waypoints), ``raw_waypoints``
-(the planner's path, before smoothing) with ``raw_cost`` and ``raw_lambda2``,
-``average_cost`` (gcm-model.md section 3: mean, max, work of raw and smoothed), ``stats``
-(planner statistics, smoother statistics, timings ``plan``, ``smooth``, ``total`` in s),
-``interrupted`` and ``params`` (everything used).
+the time of every path waypoint or corner-blend middle, re-checked as a path; ``samples`` says
+whether they are trajectory samples), ``times`` (M, s), ``duration``, ``lambda2`` and ``cost``
+(M each), ``path`` (the final geometric path), ``smoothed_path`` (after NEB alone),
+``raw_waypoints`` (the planner's path) with ``raw_cost`` and ``raw_lambda2``, ``average_cost``
+(gcm-model.md section 3: mean, max, work of ``raw``, ``smoothed`` and ``path``), ``stats``
+(``planner``, ``smoother``, ``shortcut`` rounds, ``trajectory``, timings ``plan``, ``smooth``,
+``shortcut``, ``trajectory``, ``total`` in s), ``interrupted`` and ``params`` (everything used).
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ from typing import Any
 import numpy as np
 
 from baselines.bench.cli import add_bench_commands
+from baselines.demos_cli import add_demos_command
+from baselines.evaluate_cli import add_evaluate_command
 from gcm_env import cli as core_cli
 from gcm_env.atomic import atomic_write_text
 
@@ -165,124 +171,103 @@ def sample_trajectory(traj, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return ts, q
 
 
-def _smooth(problem, raw: np.ndarray, iters: int, rng, show: bool) -> tuple[np.ndarray, dict]:
-    """NEB-smooth ``raw``; on Ctrl-C keep the last finished sweep. Returns (path, stats)."""
-    from baselines.neb import NEBParams, NEBSmoother
-
-    params = NEBParams(
-        resolution=problem.checker.resolution, planar=problem.space.fixed_height is not None
-    )
-    smoother = NEBSmoother(problem.model, params)
-    best = {"path": raw, "iterations": 0}
-    bar = _Progress(show, float(iters), "smoothing (NEB)", "sweeps")
-
-    def on_sweep(it: int, res) -> None:
-        best["path"] = np.array(res.path)
-        best["iterations"] = it
-        bar.update(float(it))
-
-    info: dict[str, Any] = {"params": asdict(params), "iterations_requested": iters}
-    try:
-        res = smoother.smooth(raw, iters, rng, callback=on_sweep)
-        path = np.asarray(res.path)
-        info.update(
-            iterations=res.iterations,
-            moves_tried=res.moves_tried,
-            moves_applied=res.moves_applied,
-            model_calls=res.model_calls,
-            interrupted=False,
-        )
-    except KeyboardInterrupt:
-        path = best["path"]
-        info.update(iterations=best["iterations"], interrupted=True)
-    except ValueError as e:  # the smoother refused the path: keep the raw one
-        print(f"gcm plan: warning: smoothing skipped: {e}", file=sys.stderr)
-        path = raw
-        info.update(iterations=0, interrupted=False, error=str(e))
-    finally:
-        bar.close()
-    return path, info
-
-
 # ----------------------------------------------------------------------------- plan
 
 
+class _StageProgress:
+    """One progress bar per pipeline stage (``plan`` in s, ``smooth`` sweeps, ``shortcut``)."""
+
+    LABELS = {"plan": "planning", "smooth": "smoothing (NEB)", "shortcut": "shortcutting"}
+    UNITS = {"plan": "s", "smooth": "sweeps", "shortcut": "attempts"}
+
+    def __init__(self, show: bool, planner: str) -> None:
+        self.show = show
+        self.planner = planner
+        self.stage: str | None = None
+        self.bar: _Progress | None = None
+
+    def __call__(self, stage: str, done: float, total: float | None, info: str) -> None:
+        if stage != self.stage:
+            self.close()
+            label = self.LABELS.get(stage, stage)
+            if stage == "plan":
+                label = f"{label} ({self.planner})"
+            self.bar = _Progress(self.show, float(total or 0.0), label, self.UNITS.get(stage, ""))
+            self.stage = stage
+        self.bar.update(done, info)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
-    """``gcm plan``: plan, smooth, time-parameterise, write PLAN.json."""
-    from baselines.pipeline import build_problem, make_planner
-    from baselines.trajectory import TrajectoryLimits, time_parameterise
+    """``gcm plan``: parse, run :func:`baselines.pipeline.run_pipeline`, write PLAN.json.
+
+    ``--time-limit`` bounds the whole pipeline (planning, NEB, shortcutting); the output is
+    checked for writability before any work. The first Ctrl-C (at any stage, up to the write)
+    stops the stage in progress and writes the best result so far.
+    """
+    from baselines.pipeline import PipelineConfig, run_pipeline
+    from baselines.trajectory import TrajectoryLimits
+    from gcm_env.atomic import check_writable
     from gcm_env.scenario import load_scenario
 
-    t_start = time.perf_counter()
     out = Path(args.out)
-    if out.exists() and out.is_dir():
-        raise ValueError(f"--out {out} is a directory; expected a file path such as plan.json")
-    limits = TrajectoryLimits(v_max=args.v_max, a_max=args.a_max)
-    scenario = load_scenario(args.scenario)
-    problem = build_problem(scenario, resolution=args.resolution)
-    overrides = {} if args.delta is None else {"delta": args.delta}
-    planner = make_planner(problem, args.planner, args.sampler, **overrides)
-    planner_rng, neb_rng = (
-        np.random.default_rng(s) for s in np.random.SeedSequence(args.seed).spawn(2)
+    check_writable(out)  # before planning: a bad --out fails in a second, naming the path
+    config = PipelineConfig(
+        planner=args.planner,
+        sampler=args.sampler,
+        time_limit=args.time_limit,
+        max_iterations=args.max_iterations,
+        neb_iters=args.neb_iters,
+        shortcut_iters=args.shortcut_iters,
+        shortcut_rounds=args.shortcut_rounds,
+        margin=args.margin,
+        resolution=args.resolution,
+        limits=TrajectoryLimits(v_max=args.v_max, a_max=args.a_max),
+        planner_overrides={} if args.delta is None else {"delta": args.delta},
     )
+    scenario = load_scenario(args.scenario)
+    problem = config.build_problem(scenario)
     show = sys.stderr.isatty() and not args.quiet
-
-    # 1. Plan.
-    bar = _Progress(show, args.time_limit, f"planning ({args.planner})", "s")
-
-    def on_progress(st) -> None:
-        bar.update(st.elapsed, f"it {st.iterations} nodes {st.nodes}")
-
-    with _StopFlag() as stop:
+    bars = _StageProgress(show, args.planner)
+    with _StopFlag() as stop:  # held through the write: one Ctrl-C never loses a found plan
         try:
-            result = planner.solve(
-                scenario.start,
-                scenario.goal,
-                time_limit=args.time_limit,
-                max_iterations=args.max_iterations,
-                rng=planner_rng,
-                stop=stop,
-                progress=on_progress,
-            )
+            res = run_pipeline(problem, config, seed=args.seed, stop=stop, progress=bars)
         finally:
-            bar.close()
-        interrupted = stop.requested
-    t_plan = time.perf_counter() - t_start
-    stats = result.stats
-    if not result.solved:
-        print(f"gcm plan: {stats.failure}", file=sys.stderr)
-        return EXIT_NO_PATH
-    raw = result.path
+            bars.close()
+        if not res.solved:
+            print(f"gcm plan: {res.failure}", file=sys.stderr)
+            return EXIT_NO_PATH
+        doc = _plan_document(args, scenario, problem, config, res)
+        atomic_write_text(out, json.dumps(core_cli.json_safe(doc), allow_nan=False))
+    st = res.stats
+    print(
+        f"wrote {out}: {len(res.raw)} raw waypoints in {st['timings']['plan']:.2f} s "
+        f"({st['planner']['iterations']} iterations, {st['planner']['nodes']} nodes), average "
+        f"cost {st['costs']['raw']['mean']:.3f} raw -> {st['costs']['smoothed']['mean']:.3f} "
+        f"after NEB -> {st['costs']['path']['mean']:.3f} after shortcuts, trajectory "
+        f"{res.trajectory.duration:.1f} s"
+        + (" (interrupted: best so far)" if res.interrupted else "")
+    )
+    return EXIT_OK
 
-    # 2. Smooth (never makes the path invalid; re-checked below all the same).
-    t0 = time.perf_counter()
-    smooth_info: dict[str, Any] = {"iterations_requested": args.neb_iters, "iterations": 0}
-    path = raw
-    if args.neb_iters > 0 and len(raw) > 2 and not interrupted:
-        path, smooth_info = _smooth(problem, raw, args.neb_iters, neb_rng, show)
-        interrupted = interrupted or bool(smooth_info.get("interrupted"))
-        ok, seg = problem.checker.check_path(path)
-        if not ok:
-            print(
-                f"gcm plan: warning: the smoothed path is invalid at local path {seg}; "
-                "writing the raw path",
-                file=sys.stderr,
-            )
-            path = raw
-            smooth_info["rejected"] = f"invalid at local path {seg}"
-    t_smooth = time.perf_counter() - t0
 
-    # 3. Time-parameterise; the samples are re-checked as a path of their own.
-    traj = time_parameterise(path, limits)
+def _plan_document(args, scenario, problem, config, res) -> dict:
+    """The PLAN.json content of a solved pipeline result."""
+    traj = res.trajectory
     times, waypoints = sample_trajectory(traj, args.dt)
-    if not problem.checker.check_path(waypoints)[0]:
-        times, waypoints = np.asarray(traj.times, dtype=float), np.array(path)
+    samples = "trajectory"
+    # The samples, joined by straight lines, are re-checked against the scenario's own bounds
+    # (the chords of a corner blend lie within it, but are checked all the same).
+    if not problem.bounds_checker.check_path(waypoints)[0]:
+        times, waypoints = np.asarray(traj.times, dtype=float), np.array(traj.waypoints)
+        samples = "path (the trajectory samples failed the re-check)"
     ev = problem.model.evaluate(waypoints)
-    raw_cost = problem.objective.path_cost(raw)
-    final_cost = problem.objective.path_cost(path)
-    t_total = time.perf_counter() - t_start
-
-    doc = {
+    plan = res.plan
+    return {
         "scenario": scenario.name,
         "scenario_path": scenario.source,
         "seed": args.seed,
@@ -290,42 +275,38 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "sampler": args.sampler,
         "waypoints": waypoints,
         "times": times,
+        "samples": samples,
         "lambda2": ev.lambda2,
         "cost": ev.cost,
-        "path": path,
-        "raw_waypoints": raw,
-        "raw_cost": result.costs,
-        "raw_lambda2": result.lambda2,
-        "average_cost": {"raw": raw_cost.to_dict(), "smoothed": final_cost.to_dict()},
-        "duration": traj.duration,
-        "interrupted": interrupted,
-        "stats": {
-            "planner": stats.to_dict(),
-            "smoother": smooth_info,
-            "timings": {"plan": t_plan, "smooth": t_smooth, "total": t_total},
+        "path": res.path,
+        "smoothed_path": res.smoothed,
+        "raw_waypoints": res.raw,
+        "raw_cost": plan.costs,
+        "raw_lambda2": plan.lambda2,
+        "average_cost": {
+            "raw": res.stats["costs"]["raw"],
+            "smoothed": res.stats["costs"]["smoothed"],
+            "path": res.stats["costs"]["path"],
         },
+        "duration": traj.duration,
+        "interrupted": res.interrupted,
+        "stats": {k: v for k, v in res.stats.items() if k not in ("params", "costs")},
         "params": {
-            "planner": planner.params.to_dict(),
-            "sampler": _sampler_params(planner.sampler),
+            **res.stats["params"],
+            "sampler": _sampler_params(_planner_sampler(problem, config)),
             "gcm": asdict(scenario.gcm),
-            "trajectory": asdict(limits),
-            "resolution": problem.checker.resolution,
+            "trajectory": asdict(config.limits),
             "yaw_weight": problem.space.yaw_weight,
             "dt": args.dt,
-            "time_limit": args.time_limit,
-            "max_iterations": args.max_iterations,
-            "neb_iters": args.neb_iters,
         },
     }
-    atomic_write_text(out, json.dumps(core_cli.json_safe(doc), allow_nan=False))
-    print(
-        f"wrote {out}: {len(raw)} raw waypoints in {t_plan:.2f} s "
-        f"({stats.iterations} iterations, {stats.nodes} nodes), average cost "
-        f"{raw_cost.mean:.3f} raw -> {final_cost.mean:.3f} after "
-        f"{smooth_info.get('iterations', 0)} NEB sweeps, trajectory {traj.duration:.1f} s"
-        + (" (interrupted: best so far)" if interrupted else "")
-    )
-    return EXIT_OK
+
+
+def _planner_sampler(problem, config):
+    """The sampler the pipeline's planner used (for the plan file's parameters)."""
+    from baselines.sampling import make_sampler
+
+    return make_sampler(config.sampler, problem.space, problem.scenario.gcm)
 
 
 def _sampler_params(sampler) -> dict:
@@ -372,7 +353,8 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
         type=_positive_float,
         default=60.0,
         metavar="SECONDS",
-        help="planning budget in wall-time seconds (default 60)",
+        help="wall-time budget of the whole pipeline: planning, NEB and shortcutting share it "
+        "(default 60 s)",
     )
     p.add_argument(
         "--max-iterations",
@@ -386,6 +368,27 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
         default=10,
         metavar="K",
         help="NEB smoothing sweeps (default 10; 0 keeps the raw path)",
+    )
+    p.add_argument(
+        "--shortcut-iters",
+        type=core_cli.int_in(0, 1_000_000),
+        default=600,
+        metavar="K",
+        help="shortcut attempts per round (default 600; 0: no shortcutting)",
+    )
+    p.add_argument(
+        "--shortcut-rounds",
+        type=core_cli.int_in(0, 1000),
+        default=2,
+        metavar="R",
+        help="rounds of shortcutting, each followed by NEB (default 2)",
+    )
+    p.add_argument(
+        "--margin",
+        type=core_cli.float_in(0.0, 10.0),
+        default=0.05,
+        metavar="M",
+        help="clearance kept from every bound, m (default 0.05; 0: plan up to the bounds)",
     )
     p.add_argument(
         "--planner", choices=PLANNERS, default="trrt", help="default trrt (bidirectional)"
@@ -413,6 +416,8 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     p.add_argument("plan", metavar="PLAN.json", help="a plan written by `gcm plan`")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNG files")
     p.set_defaults(func=cmd_plot)
+    add_evaluate_command(sub)
+    add_demos_command(sub)
     add_bench_commands(sub)
 
 

@@ -300,6 +300,9 @@ class PipelineConfig:
             polyline time law of :func:`~baselines.trajectory.time_parameterise` (stops at
             bent corners unless ``limits.corner_jump`` > 0).
         planner_overrides: fields of the planner's parameter dataclass (e.g. ``{"delta": 0.5}``).
+            Default ``{"relabel_samples": True}``: samples relabelled toward their nearest node
+            in 3D as well as on planes (``TRRTParams.relabel_samples``; ``plan_once`` keeps
+            the paper's planner, relabelling on planes only).
     """
 
     planner: str = "trrt"
@@ -313,7 +316,9 @@ class PipelineConfig:
     resolution: float = 0.05
     limits: TrajectoryLimits = field(default_factory=TrajectoryLimits)
     blend: bool = True
-    planner_overrides: Mapping[str, Any] = field(default_factory=dict)
+    planner_overrides: Mapping[str, Any] = field(
+        default_factory=lambda: {"relabel_samples": True}
+    )
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:

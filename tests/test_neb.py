@@ -261,9 +261,9 @@ def test_a_robot_that_stands_still_is_searched_in_the_horizontal_plane():
 def test_planar_smoothing_keeps_the_robots_on_their_plane():
     from baselines.pipeline import build_problem, plan_once
 
-    problem = build_problem("warehouse")
+    problem = build_problem("planar_academic")
     height = problem.space.fixed_height
-    path, _ = plan_once(problem, 0, time_limit=60)
+    path, st = plan_once(problem, 0, time_limit=None, max_iterations=200_000)  # no wall budget
     assert path is not None and np.allclose(path[..., 2], height)
     params = NEBParams(resolution=problem.checker.resolution, planar=True)
     res = NEBSmoother(problem.model, params).smooth(path, 3, np.random.default_rng(0))

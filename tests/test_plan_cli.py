@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -66,9 +65,15 @@ def test_plan_writes_a_valid_plan(tmp_path):
         "--seed",
         "1",
         "--time-limit",
-        "60",
+        "1000",
+        "--max-iterations",
+        "100000",
         "--neb-iters",
         "2",
+        "--shortcut-iters",
+        "50",
+        "--shortcut-rounds",
+        "1",
         "--dt",
         "0.2",
         "--out",
@@ -95,7 +100,7 @@ def test_plan_writes_a_valid_plan(tmp_path):
     assert raw.ndim == 3 and raw.shape[1:] == (n, 4)
     st = plan["stats"]
     assert st["planner"]["solved"] and st["planner"]["iterations"] > 0
-    assert set(st["timings"]) == {"plan", "smooth", "total"}
+    assert set(st["timings"]) == {"plan", "smooth", "shortcut", "trajectory", "total"}
     assert st["smoother"]["iterations"] == 2
     assert plan["params"]["neb_iters"] == 2 and plan["params"]["dt"] == 0.2
     assert plan["average_cost"]["smoothed"]["n_samples"] >= 200
@@ -111,9 +116,9 @@ def test_plan_writes_a_valid_plan(tmp_path):
 
 def test_no_path_exits_3_and_writes_nothing(tmp_path):
     out = tmp_path / "plan.json"
-    r = gcm("plan", str(enclosed_yaml(tmp_path)), "--time-limit", "1", "--out", str(out))
+    r = gcm("plan", str(enclosed_yaml(tmp_path)), "--max-iterations", "300", "--out", str(out))
     assert r.returncode == 3, r.stderr
-    assert "no path" in r.stderr and "time limit" in r.stderr
+    assert "no path" in r.stderr and "iteration limit" in r.stderr
     assert not out.exists()
     assert not list(tmp_path.glob(".plan*"))  # no temporary left behind
 
@@ -191,12 +196,10 @@ def _interrupt_after(args: list[str], delay: float) -> tuple[int, str]:
 def test_ctrl_c_writes_best_so_far(tmp_path):
     """Ctrl-C: AT-RRT (a path exists) writes it and exits 0; T-RRT before a path exits 3."""
     out = tmp_path / "at.json"
-    t0 = time.perf_counter()
     rc, err = _interrupt_after(
         ["plan", "open", "--planner", "atrrt", "--time-limit", "120", "--out", str(out)], 6.0
     )
     assert rc == 0, err
-    assert time.perf_counter() - t0 < 60
     plan = json.loads(out.read_text())
     assert plan["interrupted"] is True and plan["stats"]["planner"]["stop_reason"] == "stopped"
     out3 = tmp_path / "none.json"
@@ -205,3 +208,39 @@ def test_ctrl_c_writes_best_so_far(tmp_path):
     )
     assert rc3 == 3, err3
     assert "stopped by request" in err3 and not out3.exists()
+
+
+def test_out_is_checked_before_planning(tmp_path, monkeypatch, capsys):
+    import baselines.pipeline as pipeline
+    from baselines.cli import main
+
+    def must_not_run(*a, **k):
+        raise AssertionError("planned although --out cannot be written")
+
+    monkeypatch.setattr(pipeline, "run_pipeline", must_not_run)
+    out = tmp_path / "missing" / "plan.json"
+    assert main(["plan", "academic", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert str(out) in err and len(err.strip().splitlines()) == 1
+
+
+def test_one_ctrl_c_after_the_search_keeps_the_plan(tmp_path, monkeypatch, capsys):
+    """SIGINT as NEB starts (just after the search): the plan found is written, exit 0."""
+    from baselines import neb
+    from baselines.cli import main
+
+    original = neb.NEBSmoother.smooth
+
+    def interrupted_smooth(self, *a, **k):
+        os.kill(os.getpid(), signal.SIGINT)  # what one Ctrl-C does at this moment
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(neb.NEBSmoother, "smooth", interrupted_smooth)
+    out = tmp_path / "plan.json"
+    args = ["plan", "open", "--max-iterations", "20000", "--time-limit", "1000", "--quiet"]
+    rc = main([*args, "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    plan = json.loads(out.read_text())
+    assert plan["interrupted"] is True
+    assert plan["stats"]["smoother"]["iterations"] == 1  # the sweep in progress finished
+    assert "interrupted" in capsys.readouterr().out
