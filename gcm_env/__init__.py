@@ -7,12 +7,57 @@ connectivity (GCM).
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+from pathlib import Path
 from typing import Any
 
 __version__ = "0.1.0"
 
+
+# --- numba's cache (before anything imports numba) ------------------------------------------
+def _can_write(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
+
+
+def _numba_cache_dir() -> str | None:
+    """Where numba's cache must go when its own choices fail, or None when they work.
+
+    numba caches beside the sources (``gcm_env/__pycache__``), else in the user's cache folder
+    (``$XDG_CACHE_HOME/numba`` or ``~/.cache/numba``); with a read-only install and no
+    writable home both fail and every ``cache=True`` kernel raises "no locator available" at
+    import. Then a per-user folder in the temporary directory is used. ``NUMBA_CACHE_DIR``
+    set by the user always wins.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return None
+    here = Path(__file__).resolve().parent
+    if _can_write(here / "__pycache__"):
+        return None
+    user = Path(os.environ.get("XDG_CACHE_HOME") or Path("~/.cache").expanduser()) / "numba"
+    if _can_write(user):
+        return None
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    fallback = Path(tempfile.gettempdir()) / f"gcm-env-numba-{uid}"
+    return str(fallback) if _can_write(fallback) else None
+
+
+_cache = _numba_cache_dir()
+if _cache is not None:
+    os.environ["NUMBA_CACHE_DIR"] = _cache
+    if "numba" in sys.modules:  # imported before us: make it re-read the setting
+        from numba.core import config as _numba_config
+
+        _numba_config.reload_config()
+
 # --- environments (registration is cheap: the env modules load on first make) ---------------
-from gcm_env.envs.registration import register_envs as _register_envs
+from gcm_env.envs.registration import register_envs as _register_envs  # noqa: E402 - after the cache set-up
 
 _register_envs()
 
