@@ -22,7 +22,9 @@ Every id also exists as ``-v1``: the same scenario and dynamics with the learnab
 (``task_version=1``, :meth:`gcm_env.task.TaskConfig.v1`, whose ``horizon`` is the id's time
 limit) and the v1 column of ``_TABLE`` (1000 steps for academic-sized scenarios, 2000 for the
 forests, until the planner expert's episode lengths are measured: the limits must be at least
-1.5 times its 95th percentile on each id). Every id but ``RandomForest`` has the native vector
+1.5 times its 95th percentile on each id). The reward bound of v1 holds for episodes of at most
+``horizon`` steps: with a longer ``max_episode_steps`` pass ``horizon`` too, e.g.
+``gymnasium.make("gcm_env/Academic-v1", max_episode_steps=3000, horizon=3000)``. Every id but ``RandomForest`` has the native vector
 env (``RandomForest`` has one obstacle field per fleet: see
 :class:`~gcm_env.envs.vector_env.GCMVectorEnv`).
 

@@ -33,9 +33,6 @@ from gcm_env.envs.vector_env import GCMVectorEnv
 
 __all__ = ["GCMSB3VecEnv", "make_sb3_vec_env"]
 
-# Info keys whose value per sub-env is a Python scalar (the rest are per-robot arrays).
-_SCALARS = ("lambda2", "cost", "gcm_cost", "min_clearance", "goal_distance")
-
 
 def _native(env_id: str, num_envs: int, kwargs: dict[str, Any]) -> GCMVectorEnv:
     """The native vector env of a registered id, with same-step autoreset."""
@@ -143,24 +140,15 @@ class GCMSB3VecEnv(VecEnv):
         self.venv.set_curriculum_difficulty(difficulty)
 
     def _split(self, info: dict[str, Any]) -> list[dict[str, Any]]:
-        """The native env's batched info as one dict per sub-env (masks dropped)."""
-        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        """The native env's batched info as one dict per sub-env (masks dropped): Python
+        scalars for the per-fleet entries, row views for the per-robot arrays."""
+        columns: dict[str, list] = {}
         for key, value in info.items():
             if key.startswith("_") or key == "final_obs":
                 continue
-            if key in _SCALARS:
-                for d, v in zip(out, value.tolist(), strict=True):
-                    d[key] = v
-            elif key == "is_success":
-                for d, v in zip(out, value.tolist(), strict=True):
-                    d[key] = bool(v)
-            elif key == "termination_cause":
-                for d, v in zip(out, value, strict=True):
-                    d[key] = str(v)
-            else:
-                for i, d in enumerate(out):
-                    d[key] = value[i]
-        return out
+            columns[key] = value.tolist() if value.ndim == 1 else list(value)
+        keys = list(columns)
+        return [dict(zip(keys, row, strict=True)) for row in zip(*columns.values(), strict=True)]
 
 
 def make_sb3_vec_env(
