@@ -99,7 +99,11 @@ class CostModel(Protocol):
 
 @dataclass(frozen=True)
 class NEBParams:
-    """Parameters of the modified NEB (the paper's section VII-A.3 defaults).
+    """Parameters of the modified NEB.
+
+    ``NEBParams()`` is this project's method: the paper's section VII-A.3 values for the
+    forces and search, with local-path acceptance and a shrinking F1 length (see the module's
+    departures); ``NEBParams.paper()`` is the paper's literal method.
 
     Attributes:
         K1: weight of the local-search force F1 (eq. 4), > 0.

@@ -381,8 +381,9 @@ def _gradient(P, V, prm, kind, center, ext, rot, lo, hi, G):
 def _jacobi_fiedler(L, want_vec, vec):
     """lambda2 of one symmetric matrix L (N, N) by cyclic Jacobi rotations; vec <- v2.
 
-    For the small Laplacians of a fleet this is several times quicker than a LAPACK call
-    through numpy, and as accurate (Jacobi is backward stable). L is overwritten.
+    For the small Laplacians of a fleet it is quicker than a LAPACK call through numpy (figures
+    in docs/benchmarks.md, "The GCM model") and as accurate (Jacobi is backward stable). L is
+    overwritten.
     """
     n = L.shape[0]
     V = np.zeros((n, n))  # the identity, written out: np.eye costs compile time
