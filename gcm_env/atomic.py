@@ -65,12 +65,18 @@ def _read_only(path: Path, st: os.stat_result) -> bool:
         return False
 
 
-def check_writable(path: str | os.PathLike) -> Path:
+def check_writable(path: str | os.PathLike, *, make_folders: bool = False) -> Path:
     """Return the real file ``path`` names (symlinks resolved) if an output can be written there.
+
+    Args:
+        path: the output file.
+        make_folders: a missing folder is fine when the nearest existing one above it is a
+            writable folder (the writer will make the rest).
 
     Raises:
         ValueError: one line naming ``path`` when it is a directory, a device, a FIFO or a
-            socket, when the file or its folder is not writable, or when its folder is missing.
+            socket, when the file or its folder is not writable, or when its folder is missing
+            (and ``make_folders`` is False).
     """
     given = os.fspath(path)
     if not given:
@@ -90,6 +96,9 @@ def check_writable(path: str | os.PathLike) -> Path:
         if _read_only(target, st):
             raise ValueError(f"{shown}: is not writable")
     folder = target.parent
+    if make_folders:
+        while not folder.exists() and folder.parent != folder:
+            folder = folder.parent
     try:
         fst = folder.stat()
     except FileNotFoundError:
@@ -137,16 +146,15 @@ class _HeldSignals:
 def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; on success it replaces ``path``.
 
-    Missing folders are made; then :func:`check_writable` refuses what cannot be written. On
-    any exception the temporary file is removed and ``path`` is untouched. The suffix of
+    :func:`check_writable` first refuses what cannot be written; then missing folders are
+    made. On any exception the temporary file is removed and ``path`` is untouched. The suffix of
     ``path`` is kept, so writers that infer the format from it (matplotlib) work.
 
     Raises:
         ValueError: from :func:`check_writable`, or naming ``path`` when writing it fails.
     """
-    given = Path(path)
-    given.parent.mkdir(parents=True, exist_ok=True)
-    target = check_writable(given)
+    target = check_writable(path, make_folders=True)
+    target.parent.mkdir(parents=True, exist_ok=True)
     held = _HeldSignals()
     with held:
         fd, tmp_name = tempfile.mkstemp(

@@ -34,6 +34,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from gcm_env.atomic import check_writable
 from gcm_env.scenario import Scenario, ScenarioError, list_scenarios, load_scenario
 
 EXIT_OK = 0
@@ -307,6 +308,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     from gcm_env.connectivity import GCMModel
     from gcm_env.plotting import save_figure, scenario_figure
 
+    check_writable(args.out, make_folders=True)  # before any drawing
     scenario = load_scenario(args.scenario)
     q, label = configuration(scenario, args.positions, args.config)
     model = GCMModel.from_scenario(scenario)
@@ -338,6 +340,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    check_writable(args.out, make_folders=True)  # before generating
     size = parse_size(args.size)
     asked = args.density * size[0] * size[1]
     if asked > MAX_GENERATED:

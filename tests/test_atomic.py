@@ -93,6 +93,16 @@ def test_missing_folder_is_refused_by_the_check(tmp_path):
         check_writable("")
 
 
+def test_missing_folders_are_fine_when_they_can_be_made(tmp_path):
+    assert check_writable(tmp_path / "a" / "b" / "p.json", make_folders=True).name == "p.json"
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ValueError, match="not a folder|Not a directory"):
+        check_writable(blocker / "sub" / "p.json", make_folders=True)
+    with pytest.raises(ValueError, match="not a folder|Not a directory"):
+        atomic_write_text(blocker / "sub" / "p.json", "x")
+
+
 def test_error_is_one_line_and_names_the_path(tmp_path):
     with pytest.raises(ValueError) as e:
         check_writable(tmp_path)
