@@ -247,3 +247,12 @@ def test_parse_json_refuses_deep_nesting_in_linear_time():
     with pytest.raises(ValueError, match="nested deeper"):
         parse_json('{"a": ' * 50_000 + "1" + "}" * 50_000, "d.json")
     assert parse_json('{"a": "[[[[{{{{"}', "s.json") == {"a": "[[[[{{{{"}
+
+
+@pytest.mark.parametrize(
+    ("name", "kind"), [("plan_null.json", "NoneType"), ("plan_five.json", "int")]
+)
+def test_hostile_plan_files(capsys, tmp_path, name, kind):
+    code, _, err = gcm(capsys, "plot", str(HOSTILE / name), "--out", str(tmp_path))
+    assert code == 2
+    assert f"a plan must be a JSON object, got {kind}" in one_line_error(err)
