@@ -18,13 +18,15 @@ and scored by :func:`baselines.bench.check.score_path`; a path that fails is rec
 invalid, never as a success.
 
 A planner is named on the command line by a *spec*: ``NAME`` or ``module:Class``, optionally
-followed by post-processing of the raw path, ``+neb`` (10 NEB sweeps; ``+nebK`` for K) and
+followed by post-processing of the raw path, ``+neb`` (10 NEB sweeps; ``+nebK`` for K;
+``+nebpaperK`` with the paper's literal parameters, ``NEBParams.paper()``) and
 ``+shortcut`` (:mod:`baselines.shortcut`), in that order, and ``+samples`` (count the valid
 samples of the shooting function; one extra batched validity call per sample batch). The
 names (:data:`PRESETS`): ``trrt`` (bidirectional T-RRT, GCM shooting), ``trrt-mono``,
 ``move3d`` (the Move3D-like T-RRT: one tree, direct downhill connection to the goal),
 ``atrrt``, each with ``-standard`` for standard shooting, and ``ompl-trrt`` (OMPL 1.7's TRRT in
-its own interpreter, :mod:`baselines.bench.ompl_peer`).
+its own interpreter, :mod:`baselines.bench.ompl_peer`; ``ompl-trrt-discrete`` with OMPL's
+``DiscreteMotionValidator``).
 """
 
 from __future__ import annotations
@@ -89,7 +91,7 @@ PRESETS: dict[str, tuple[str, str, dict]] = {
 }
 for _name, (_planner, _, _over) in list(PRESETS.items()):
     PRESETS[f"{_name}-standard"] = (_planner, "standard", _over)
-PEERS = ("ompl-trrt",)
+PEERS = ("ompl-trrt", "ompl-trrt-discrete")
 
 
 class CountingSampler:
@@ -176,13 +178,14 @@ class PlannerSpec:
     neb_iters: int = 0
     shortcut: bool = False
     count_samples: bool = False
+    neb_paper: bool = False  # NEBParams.paper() instead of NEBParams()
 
     @property
     def simplified(self) -> bool:
         return self.neb_iters > 0 or self.shortcut
 
 
-_SUFFIX = re.compile(r"^(neb(\d+)?|shortcut|samples)$")
+_SUFFIX = re.compile(r"^(neb(paper)?(\d+)?|shortcut|samples)$")
 
 
 def parse_spec(text: str) -> PlannerSpec:
@@ -196,16 +199,17 @@ def parse_spec(text: str) -> PlannerSpec:
         raise ValueError(
             f"planner spec {text!r}: unknown planner {base!r}; known: {known}, or module:Class"
         )
-    neb, shortcut, samples = 0, False, False
+    neb, shortcut, samples, paper = 0, False, False, False
     for p in rest:
         m = _SUFFIX.match(p)
         if m is None:
             raise ValueError(
                 f"planner spec {text!r}: unknown post-processing {p!r} "
-                "(expected neb, nebK, shortcut, samples)"
+                "(expected neb, nebK, nebpaperK, shortcut, samples)"
             )
         if p.startswith("neb"):
-            neb = int(m.group(2)) if m.group(2) else 10
+            neb = int(m.group(3)) if m.group(3) else 10
+            paper = m.group(2) is not None
             if neb < 1:
                 raise ValueError(f"planner spec {text!r}: NEB sweeps must be >= 1, got {neb}")
         elif p == "shortcut":
@@ -214,17 +218,18 @@ def parse_spec(text: str) -> PlannerSpec:
             samples = True
     if samples and base not in PRESETS:
         raise ValueError(f"planner spec {text!r}: +samples only applies to {', '.join(PRESETS)}")
-    return PlannerSpec(str(text), base, neb, shortcut, samples)
+    return PlannerSpec(str(text), base, neb, shortcut, samples, paper)
 
 
 def make_bench_planner(spec: PlannerSpec, *, ompl_python: str | None = None) -> Any:
     """An instance of the spec's base planner (not yet set up)."""
     if spec.base in PRESETS:
         return OurPlanner(spec.base, count_samples=spec.count_samples)
-    if spec.base == "ompl-trrt":
+    if spec.base in PEERS:
         from baselines.bench.ompl_peer import OMPLTRRT
 
-        return OMPLTRRT(python=ompl_python)
+        validator = "discrete" if spec.base.endswith("-discrete") else "batched"
+        return OMPLTRRT(python=ompl_python, validator=validator)
     module_name, _, class_name = spec.base.partition(":")
     try:
         module = importlib.import_module(module_name)

@@ -15,7 +15,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -51,8 +51,11 @@ def _simplify(problem, spec, path: np.ndarray, seed: int) -> np.ndarray:
     if spec.neb_iters > 0 and len(path) >= 3:
         from baselines.neb import NEBParams, NEBSmoother
 
-        params = NEBParams(
-            resolution=problem.checker.resolution, planar=problem.space.fixed_height is not None
+        base = NEBParams.paper() if spec.neb_paper else NEBParams()
+        params = replace(
+            base,
+            resolution=problem.checker.resolution,
+            planar=problem.space.fixed_height is not None,
         )
         path = np.asarray(NEBSmoother(problem.model, params).smooth(path, spec.neb_iters, rng).path)
     if spec.shortcut and len(path) >= 3:
