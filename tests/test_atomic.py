@@ -10,7 +10,6 @@ import subprocess
 import sys
 import tempfile
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
@@ -190,33 +189,40 @@ def test_two_signals_abort_the_write(tmp_path):
 WRITER = textwrap.dedent(
     """
     import sys, time
+    from pathlib import Path
     from gcm_env.atomic import atomic_output
     with atomic_output(sys.argv[1]) as tmp:
         tmp.write_text("start")
         print("writing", flush=True)
-        time.sleep(float(sys.argv[2]))
+        while not Path(sys.argv[2]).exists():  # the test has sent its signals
+            time.sleep(0.01)
         tmp.write_text("complete")
     time.sleep(30)  # only reached when the held SIGTERM was not delivered after the write
     """
 )
 
 
-@pytest.mark.parametrize("signals", [1, 2])
+# Two different signals: two of the same kind may merge into one before the handler runs.
+@pytest.mark.parametrize(
+    "signals", [(signal.SIGTERM,), (signal.SIGTERM, signal.SIGINT)], ids=["one", "two"]
+)
 def test_sigterm_in_a_real_process_leaves_no_temporary_file(tmp_path, signals):
-    path = tmp_path / "p.json"
+    path = tmp_path / "out" / "p.json"
+    path.parent.mkdir()
+    go = tmp_path / "signals-sent"
     proc = subprocess.Popen(
-        [sys.executable, "-c", WRITER, str(path), "1.0"],
+        [sys.executable, "-c", WRITER, str(path), str(go)],
         stdout=subprocess.PIPE,
         text=True,
         cwd=REPO,
     )
     assert proc.stdout.readline().strip() == "writing"
-    for _ in range(signals):
-        proc.send_signal(signal.SIGTERM)
-        time.sleep(0.05)
-    code = proc.wait(timeout=20)
-    assert leftovers(tmp_path) == []
-    if signals == 1:  # held, then delivered: the file is complete and the process still dies
+    for sig in signals:
+        proc.send_signal(sig)
+    go.touch()
+    code = proc.wait(timeout=120)
+    assert leftovers(path.parent) == []
+    if len(signals) == 1:  # held, then delivered: the file is complete and the process still dies
         assert code == -signal.SIGTERM
         assert path.read_text() == "complete"
     else:  # the second one aborts: nothing written
