@@ -291,7 +291,8 @@ class PipelineConfig:
         shortcut_rounds: rounds of shortcutting, each followed by ``neb_iters`` NEB sweeps on
             the shortened path (shortcuts cut length, NEB then lowers the average cost again).
             The final path is the shortest round result whose average cost is at most the
-            NEB stage's (the NEB path itself if none is).
+            NEB stage's (the NEB path itself if none is), after one more shortcut pass that
+            may not raise the average cost at all.
         margin: clearance kept from every bound by the planner, NEB, the shortcutter and the
             corner blends, m.
         resolution: validity checking resolution, m of motion of any robot.
@@ -316,9 +317,7 @@ class PipelineConfig:
     resolution: float = 0.05
     limits: TrajectoryLimits = field(default_factory=TrajectoryLimits)
     blend: bool = True
-    planner_overrides: Mapping[str, Any] = field(
-        default_factory=lambda: {"relabel_samples": True}
-    )
+    planner_overrides: Mapping[str, Any] = field(default_factory=lambda: {"relabel_samples": True})
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -497,7 +496,16 @@ def run_pipeline(
             best, best_len = path, pc.length
         if "skipped" in info.get("shortcut", {}):
             break
+    # A last pass that may not raise the average cost at all shortens whichever path was kept.
     path = best
+    if rounds and not stopped():
+        final: dict[str, Any] = {}
+        cand = _shortcut(problem, best, cfg, rng_cut, left, stopped, None, final, keep_mean=True)
+        pc = problem.objective.path_cost(cand)
+        final.update(mean_cost=pc.mean, length=pc.length, kept=False)
+        if pc.mean <= reference.mean and pc.length < best_len:
+            path, final["kept"] = cand, True
+        stats["shortcut"]["final"] = final
     timings["shortcut"] = time.perf_counter() - t1
 
     def full(p: np.ndarray) -> np.ndarray:
@@ -575,7 +583,7 @@ def _neb(problem, path, cfg, rng, left, stopped, progress, stats) -> np.ndarray:
     return np.array(r.path)
 
 
-def _shortcut(problem, path, cfg, rng, left, stopped, progress, stats) -> np.ndarray:
+def _shortcut(problem, path, cfg, rng, left, stopped, progress, stats, keep_mean=False):
     """Shortcut ``path`` within the budget; the input back if off or out of time."""
     remaining = left()
     if (
@@ -589,7 +597,9 @@ def _shortcut(problem, path, cfg, rng, left, stopped, progress, stats) -> np.nda
         }
         return path
     sc = Shortcutter(
-        problem.checker, problem.objective, ShortcutParams(iterations=cfg.shortcut_iters)
+        problem.checker,
+        problem.objective,
+        ShortcutParams(iterations=cfg.shortcut_iters, keep_mean=keep_mean),
     )
     cb = None
     if progress is not None:
