@@ -294,13 +294,17 @@ def _record_of(task: RunTask, result, kill_after: float) -> dict:
 
 
 def _cpu() -> str:
+    """The CPU model (``/proc/cpuinfo``) and core count, for the experiments table."""
     import platform
 
+    model = platform.processor() or "unknown CPU"
     try:
-        from benchmarks.machine import cpu_model  # the repository's benchmark helpers
-    except ImportError:  # an installed package without the repository
-        return f"{platform.processor() or 'unknown CPU'}; {os.cpu_count()} cores"
-    return f"{cpu_model()}; {os.cpu_count()} cores"
+        with open("/proc/cpuinfo") as f:
+            model = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")),
+                         model)  # fmt: skip
+    except OSError:
+        pass
+    return f"{model}; {os.cpu_count()} cores"
 
 
 def _version() -> str:
