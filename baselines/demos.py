@@ -3,7 +3,8 @@
 Episode ``k`` of a run is reset with seed ``S + k`` and planned with that seed
 (:class:`baselines.expert.ExpertPolicy`), so the episodes do not depend on the number of workers
 or the backend. Each episode runs in a worker (:func:`baselines.parallel.run_tasks`: local
-processes, or Ray) and comes back as an :class:`EpisodeRecord`; the main process writes it at
+processes, or Ray; :mod:`baselines.demos_worker`) and comes back as an
+:class:`EpisodeRecord`; the main process writes it at
 once to a staging folder, so an interrupted run keeps every finished episode and the same
 command resumes it. When every episode is in, the kept ones (successful, violation-free and
 ``lambda2 >= lambda2_min`` at every step, unless ``keep_failures``) become the Minari dataset
@@ -190,12 +191,6 @@ def _append_info(infos: dict[str, list], info: Mapping[str, Any], lam_min: float
     infos["goal_distance"].append(float(info.get("goal_distance", np.nan)))
 
 
-def _record_task(task: tuple) -> EpisodeRecord:
-    """Worker entry point (top level, picklable)."""
-    env_id, env_kwargs, seed, expert = task
-    return record_episode(env_id, seed, env_kwargs=env_kwargs, expert=expert)
-
-
 # ----------------------------------------------------------------------------- a dataset
 
 
@@ -288,6 +283,7 @@ def make_demos(
     import gymnasium as gym
 
     import gcm_env  # noqa: F401 - registers the ids
+    from baselines.demos_worker import record_task
     from baselines.parallel import TaskError, TaskTimeout, run_tasks
 
     t0 = time.perf_counter()
@@ -319,7 +315,7 @@ def make_demos(
     tasks = [(env_id, env_kwargs, seed + k, expert) for k in todo]
     interrupted = False
     try:
-        for i, result in run_tasks(_record_task, tasks, workers=workers, ray=ray):
+        for i, result in run_tasks(record_task, tasks, workers=workers, ray=ray):
             k = todo[i]
             if isinstance(result, TaskError | TaskTimeout):
                 raise RuntimeError(f"episode {k} (seed {seed + k}) failed in its worker: {result}")

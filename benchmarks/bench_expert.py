@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.demos import _record_task, make_demos
+from baselines.demos import make_demos
+from baselines.demos_worker import record_task
 from baselines.expert import ExpertConfig
 from baselines.parallel import TaskError, TaskTimeout, run_tasks
 from benchmarks.machine import machine_info
@@ -50,7 +51,7 @@ def expert_episodes(env_id: str, episodes: int, workers: int) -> dict:
     tasks = [(env_id, kwargs, seed, ExpertConfig()) for seed in range(episodes)]
     rows = [None] * episodes
     t0 = time.perf_counter()
-    for i, rec in run_tasks(_record_task, tasks, workers=workers):
+    for i, rec in run_tasks(record_task, tasks, workers=workers):
         if isinstance(rec, TaskError | TaskTimeout):
             raise RuntimeError(f"{env_id} seed {i}: {rec}")
         rows[i] = {
