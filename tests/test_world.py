@@ -82,3 +82,29 @@ def test_is_admissible():
     q = np.array(s.start)
     q[0, :3] = [4.0, 0.5, 1.0]  # inside wall A
     assert not w.is_admissible(q)
+
+
+def test_flags_are_the_models_zeros_of_alpha():
+    """One definition of the hard requirements: on random configurations (many touching a wall
+    or another robot, some on the exact boundaries), a robot is flagged near an obstacle or
+    inside another's cylinder exactly where the model's alpha_i is zero, and the configuration is
+    valid for the world exactly when the model says so."""
+    s, w = _world("academic")
+    rng = np.random.default_rng(7)
+    p = s.gcm
+    q = np.repeat(np.array(s.start)[None], 400, axis=0)
+    q[:, :, :3] += rng.normal(scale=0.6, size=(400, 4, 3))
+    q[:50, 1, :3] = q[:50, 0, :3] + [p.dxy_min, 0.0, 0.0]  # on the cylinder's side
+    q[50:100, 1, :3] = q[50:100, 0, :3] + [0.0, 0.0, p.dz_min]  # on its top
+    wall = s.obstacles[0]  # wall A: its -x face at center - size / 2
+    face = wall.center[0] - wall.size[0] / 2
+    q[100:125, 0, :3] = [face - p.d_m + 1e-9, 0.5, 1.0]  # just within d_m of the face
+    q[125:150, 0, :3] = [face - p.d_m, 0.5, 1.0]  # on d_m, up to rounding: either way agrees
+    st = w.measure(q)
+    flagged = (st.near_obstacle | st.in_cylinder) & st.in_bounds[:, :, None].all(1)
+    zero = (st.alpha == 0.0) & st.in_bounds[:, :, None].all(1)
+    np.testing.assert_array_equal(flagged, zero)
+    assert st.in_cylinder[:100, :2].all() and st.near_obstacle[100:125, 0].all()
+    valid = [w.is_admissible(x) for x in q]
+    explained = [w.explain_invalid(x) is None for x in q]
+    assert valid == explained and 0 < sum(valid) < len(valid)
