@@ -275,6 +275,12 @@ class GCMEnv(gym.Env):
         state, out = self._sim.step(action)
         self._done = bool(out.terminated)
         self._steps += 1
+        horizon = self._sim.task_config.horizon
+        if horizon is not None and self._steps == horizon + 1:
+            gym.logger.warn(
+                f"episode longer than the task's horizon ({horizon} steps): the v1 reward bound "
+                "assumes episodes of at most horizon steps; pass horizon= with max_episode_steps="
+            )
         obs = self._sim.task.observe(state)
         info = self._sim.task.info(state, out)
         if self.render_mode == "human":

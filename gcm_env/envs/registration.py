@@ -24,9 +24,9 @@ limit) and the v1 column of ``_TABLE`` (1000 steps for academic-sized scenarios,
 forests, until the planner expert's episode lengths are measured: the limits must be at least
 1.5 times its 95th percentile on each id). The reward bound of v1 holds for episodes of at most
 ``horizon`` steps: with a longer ``max_episode_steps`` pass ``horizon`` too, e.g.
-``gymnasium.make("gcm_env/Academic-v1", max_episode_steps=3000, horizon=3000)``. Every id but ``RandomForest`` has the native vector
-env (``RandomForest`` has one obstacle field per fleet: see
-:class:`~gcm_env.envs.vector_env.GCMVectorEnv`).
+``gymnasium.make("gcm_env/Academic-v1", max_episode_steps=3000, horizon=3000)``. Every id but
+``RandomForest`` has the native vector env (``RandomForest`` has one obstacle field per fleet:
+see :class:`~gcm_env.envs.vector_env.GCMVectorEnv`).
 
 ``RandomForest-v*`` draws a new :func:`gcm_env.generate.generate_forest` scenario (4 robots)
 from the env's ``np_random`` at every reset. ``GCM-v*`` defaults to ``academic``.

@@ -154,6 +154,12 @@ class GCMVectorEnv(VectorEnv):
         if task_version == 1 and horizon is None:
             horizon = self.max_episode_steps
         self.task_config = resolve_task_config(task_config, task_version, horizon)
+        h = self.task_config.horizon
+        if h is not None and (self.max_episode_steps is None or self.max_episode_steps > h):
+            logger.warn(
+                f"max_episode_steps={self.max_episode_steps} exceeds the task's horizon ({h}): "
+                "the v1 reward bound assumes episodes of at most horizon steps"
+            )
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
         n = self.scenario.n_robots
