@@ -28,7 +28,9 @@ from dataclasses import dataclass
 from multiprocessing.connection import wait as wait_ready
 from typing import Any
 
-__all__ = ["TaskError", "TaskTimeout", "run_tasks"]
+__all__ = ["TaskError", "TaskTimeout", "restart_clock", "run_tasks"]
+
+_CONN: Any = None  # in a local worker process: the pipe to the parent
 
 
 @dataclass(frozen=True)
@@ -72,14 +74,28 @@ def _guarded(fn: Callable[[Any], Any], task: Any) -> Any:
         return _error_of(exc)
 
 
+def restart_clock() -> None:
+    """Called inside a task: its ``timeout_s`` counts again from now.
+
+    A task calls it when its set-up (imports, building a problem) is done, so that a loaded
+    machine's slow set-up does not eat the budget of the timed part; the set-up itself is still
+    bounded by ``timeout_s``. Local processes only: a no-op under Ray (and outside a worker),
+    where the timeout counts from the task's submission.
+    """
+    if _CONN is not None:
+        _CONN.send(("clock", None))
+
+
 def _child(fn: Callable[[Any], Any], task: Any, conn: Any) -> None:
+    global _CONN
     # The parent owns Ctrl-C: it kills the children, so they must not die half-way on their own.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _CONN = conn
     result = _guarded(fn, task)
     try:
-        conn.send(result)
+        conn.send(("result", result))
     except Exception as exc:  # noqa: BLE001 - an unpicklable result is the task's error
-        conn.send(_error_of(exc))
+        conn.send(("result", _error_of(exc)))
     conn.close()
 
 
@@ -121,7 +137,10 @@ def _run_local(
             for conn in ready:
                 i, proc, _ = running.pop(conn)
                 try:
-                    result = conn.recv()
+                    kind, result = conn.recv()
+                    if kind == "clock":  # restart_clock() in the task
+                        running[conn] = (i, proc, time.monotonic())
+                        continue
                 except (EOFError, OSError):
                     proc.join()
                     result = TaskError(

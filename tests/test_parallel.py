@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from baselines.parallel import TaskError, TaskTimeout, run_tasks
+from baselines.parallel import TaskError, TaskTimeout, restart_clock, run_tasks
 
 
 def seeded_sum(seed: int) -> float:
@@ -54,11 +54,25 @@ def test_each_task_in_its_own_process():
 
 
 def test_hanging_task_is_killed_and_the_others_finish():
+    # generous timeout: the quick tasks' process start must fit it on a loaded machine
     t0 = time.monotonic()
-    out = collect(sleepy, [60.0, 0.0, 0.0], workers=2, timeout_s=2.0)
-    assert out[0] == TaskTimeout(2.0)
+    out = collect(sleepy, [600.0, 0.0, 0.0], workers=2, timeout_s=8.0)
+    assert out[0] == TaskTimeout(8.0)
     assert out[1] == out[2] == "slept 0.0"
-    assert time.monotonic() - t0 < 50  # killed, not waited for (60 s): no speed assumption
+    assert time.monotonic() - t0 < 500  # killed, not waited for (600 s)
+
+
+def set_up_then_work(seconds: float) -> str:
+    time.sleep(seconds)  # the set-up
+    restart_clock()
+    time.sleep(seconds)  # the timed part
+    return "done"
+
+
+@pytest.mark.slow
+def test_restart_clock_gives_the_timed_part_its_whole_budget():
+    # each part fits the timeout with seconds to spare (process start), both together do not
+    assert collect(set_up_then_work, [4.0], workers=1, timeout_s=7.0) == {0: "done"}
 
 
 def test_exception_is_reported_not_raised():
@@ -120,9 +134,10 @@ def local_ray():
     ray.shutdown()
 
 
+@pytest.mark.slow
 def test_ray_same_results_errors_and_timeouts(local_ray):
     assert collect(seeded_sum, TASKS, ray=True) == EXPECTED
     out = collect(fails_on_odd, [0, 1], ray=True)
     assert out[0] == 0 and isinstance(out[1], TaskError) and out[1].type == "ValueError"
-    out = collect(sleepy, [60.0, 0.0], ray=True, workers=2, timeout_s=5.0)
-    assert out[0] == TaskTimeout(5.0) and out[1] == "slept 0.0"
+    out = collect(sleepy, [600.0, 0.0], ray=True, workers=2, timeout_s=10.0)
+    assert out[0] == TaskTimeout(10.0) and out[1] == "slept 0.0"

@@ -97,6 +97,7 @@ class OMPLTRRT:
         self._scenario_file: str | None = None
 
     def setup(self, problem) -> None:
+        """Start the worker; it builds the problem and OMPL's planner, then waits for ``go``."""
         src = problem.scenario.source
         if src is None or not Path(src).is_file():
             from gcm_env.scenario import save_scenario
@@ -105,10 +106,9 @@ class OMPLTRRT:
             os.close(fd)
             save_scenario(problem.scenario, src)
         self._scenario_file = str(src)
+        self._proc = None
 
-    def solve(self, *, time_limit: float, max_iterations: int | None, seed: int):
-        from baselines.bench.planner import PlannerOutput
-
+    def _start(self, time_limit: float, seed: int) -> subprocess.Popen:
         env = dict(os.environ)
         env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
         cmd = [str(self.python), "-m", "baselines.bench.ompl_peer", self._scenario_file]
@@ -116,18 +116,37 @@ class OMPLTRRT:
         cmd += ["--validator", self.validator, "--resolution", str(self.resolution)]
         if self.range is not None:
             cmd += ["--range", str(self.range)]
-        p = subprocess.run(
+        return subprocess.Popen(
             cmd,
-            capture_output=True,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
             text=True,
             env=env,
             cwd=REPO,
-            timeout=time_limit + 120,  # its own set-up; the harness's kill is the real budget
             preexec_fn=_die_with_parent,
         )
-        lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+
+    def solve(self, *, time_limit: float, max_iterations: int | None, seed: int):
+        from baselines.bench.planner import PlannerOutput
+        from baselines.parallel import restart_clock
+
+        # The interpreter start and OMPL's set-up come before "ready": untimed, like ours (the
+        # worker's clock starts at "go"), and the harness's kill deadline restarts after them.
+        proc = self._start(time_limit, seed)
+        ready = proc.stdout.readline()
+        if ready.strip() != "ready":
+            err = proc.communicate(timeout=30)[1]
+            raise RuntimeError(f"OMPL worker exit code {proc.returncode}: {err.strip()[-400:]}")
+        restart_clock()
+        try:
+            out_text, err = proc.communicate("go\n", timeout=time_limit + 120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        lines = [ln for ln in out_text.splitlines() if ln.startswith("{")]
         if not lines:
-            raise RuntimeError(f"OMPL worker exit code {p.returncode}: {p.stderr.strip()[-400:]}")
+            raise RuntimeError(f"OMPL worker exit code {proc.returncode}: {err.strip()[-400:]}")
         out = json.loads(lines[-1])
         path = np.asarray(out.pop("path"), dtype=float) if out.get("solved") else None
         out.pop("path", None)
@@ -228,6 +247,9 @@ def main(argv: list[str] | None = None) -> None:
     planner.setTempChangeFactor(0.1 * math.log(2.0))
     planner.setProblemDefinition(pdef)
     planner.setup()
+    sys.stdout.write("ready\n")  # set-up done: the harness says when to start
+    sys.stdout.flush()
+    sys.stdin.readline()
     t0 = time.perf_counter()
     status = planner.solve(float(args.time_limit))
     elapsed = time.perf_counter() - t0

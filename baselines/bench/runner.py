@@ -5,7 +5,9 @@ build the problem, set the planner up, ``solve`` within the budget, re-check the
 with the harness's checker (:mod:`baselines.bench.check`), score it, then post-process it
 (NEB, shortcut) if the spec asks and check and score that too. :func:`sweep` runs the runs not
 yet in the database, writes each as it ends (so an interrupted sweep resumes where it stopped)
-and kills a run that outlives ``time_limit + grace_s`` (recorded as a timeout).
+and kills a run whose ``solve`` and post-processing outlive ``time_limit + grace_s`` (recorded as
+a timeout); its set-up (imports, the problem, the planner's ``setup``) has a deadline of the same
+length of its own.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from baselines.bench.check import check_path, score_path
 from baselines.bench.planner import as_output, make_bench_planner, parse_spec
-from baselines.parallel import TaskError, TaskTimeout, run_tasks
+from baselines.parallel import TaskError, TaskTimeout, restart_clock, run_tasks
 
 __all__ = ["RunTask", "SweepSummary", "run_one", "sweep"]
 
@@ -79,6 +81,7 @@ def run_one(task: RunTask) -> dict:
         problem = build_problem(task.scenario, resolution=task.resolution)
         planner = make_bench_planner(spec, ompl_python=task.ompl_python)
         planner.setup(problem)
+        restart_clock()  # the kill deadline counts from here: a slow set-up eats no budget
         t0 = time.perf_counter()
         raw = planner.solve(
             time_limit=task.time_limit, max_iterations=task.max_iterations, seed=task.seed
@@ -191,8 +194,10 @@ def sweep(
         db_path: the SQLite file (created if new).
         time_limit: planning budget of each run, s.
         max_iterations: iteration budget of each run (None: none).
-        grace_s: a run's process is killed ``time_limit + grace_s`` s after it started (its
-            set-up, the check and the post-processing fit in the grace).
+        grace_s: a run's process is killed ``time_limit + grace_s`` s after its ``solve``
+            started (the check and the post-processing fit in the grace), or that long after
+            the process started if its set-up is not done by then. With Ray the deadline
+            counts from the run's submission.
         workers, ray: as :func:`baselines.parallel.run_tasks`.
         name: sweep name; experiment names are ``name/scenario``.
         progress: a tqdm progress bar on stderr.
