@@ -84,7 +84,9 @@ def table_ii(runs: dict[str, list[dict]], budget: float) -> str:
         ("trrt+nebpaper10", "+ paper-literal NEB 10 (added time)", "neb10"),
         ("trrt+nebpaper100", "+ paper-literal NEB 100 (added time)", "neb100"),
     ):
-        ok = [r for r in runs.get(spec, []) if r["simplified solution cost"] is not None]
+        if spec not in runs:
+            continue
+        ok = [r for r in runs[spec] if r["simplified solution cost"] is not None]
         row(
             label,
             {r["seed"]: r["simplified solution cost"] for r in ok},

@@ -5,9 +5,9 @@ build the problem, set the planner up, ``solve`` within the budget, re-check the
 with the harness's checker (:mod:`baselines.bench.check`), score it, then post-process it
 (NEB, shortcut) if the spec asks and check and score that too. :func:`sweep` runs the runs not
 yet in the database, writes each as it ends (so an interrupted sweep resumes where it stopped)
-and kills a run whose ``solve`` and post-processing outlive ``time_limit + grace_s`` (recorded as
-a timeout); its set-up (imports, the problem, the planner's ``setup``) has a deadline of the same
-length of its own.
+and kills a run whose set-up (imports, the problem, the planner's ``setup``), ``solve`` (with the
+check) or post-processing outlives ``time_limit + grace_s`` (recorded as a timeout): each phase
+has a deadline of that length.
 """
 
 from __future__ import annotations
@@ -123,6 +123,7 @@ def run_one(task: RunTask) -> dict:
             rec["solution length"] = sc["length"]
             rec["solution waypoints"] = sc["waypoints"]
             if spec.simplified:
+                restart_clock()  # post-processing has a deadline of its own too
                 _post_process(problem, spec, np.asarray(out.path, dtype=float), task, rec)
     rec["wall time"] = time.perf_counter() - t_start
     return rec
@@ -194,10 +195,9 @@ def sweep(
         db_path: the SQLite file (created if new).
         time_limit: planning budget of each run, s.
         max_iterations: iteration budget of each run (None: none).
-        grace_s: a run's process is killed ``time_limit + grace_s`` s after its ``solve``
-            started (the check and the post-processing fit in the grace), or that long after
-            the process started if its set-up is not done by then. With Ray the deadline
-            counts from the run's submission.
+        grace_s: a run's process is killed when its set-up, its ``solve`` (with the check)
+            or its post-processing takes more than ``time_limit + grace_s`` s. With Ray the
+            deadline counts from the run's submission, for the whole run.
         workers, ray: as :func:`baselines.parallel.run_tasks`.
         name: sweep name; experiment names are ``name/scenario``.
         progress: a tqdm progress bar on stderr.
