@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         ],
     }
     print(machine_info())
-    print(f"command: {command_line("bench_first_use.py", argv)}")
+    print(f"command: {command_line('bench_first_use.py', argv)}")
     print("| command | cache | wall (s) | CPU (s) |")
     print("|---|---|---|---|")
     rows = []
