@@ -68,6 +68,7 @@ __all__ = [
     "Task",
     "TaskConfig",
     "sample_start",
+    "sample_starts",
 ]
 
 #: Termination causes by code; code 0 (``""``) means the episode goes on.
@@ -753,14 +754,49 @@ def sample_start(
     Returns:
         (N, 4) a fresh array.
     """
-    q0 = np.array(start, dtype=np.float64)
-    if noise <= 0:
+    return sample_starts(
+        np.asarray(start)[None],
+        noise,
+        [rng],
+        lambda qs: np.array([admissible(q) for q in qs], dtype=bool),
+        planar=planar,
+        max_tries=max_tries,
+    )[0]
+
+
+def sample_starts(
+    starts: np.ndarray,
+    noise: float,
+    rngs: list[np.random.Generator],
+    admissible: Callable[[np.ndarray], np.ndarray],
+    *,
+    planar: bool = False,
+    max_tries: int = 100,
+) -> np.ndarray:
+    """:func:`sample_start` for K fleets at once, fleet k drawing from ``rngs[k]`` exactly as
+    :func:`sample_start` would (so a batch equals K single draws), with one batched
+    ``admissible`` call per round of draws.
+
+    Args:
+        starts: (K, N, 4) nominal starts.
+        admissible: (M, N, 4) -> (M,) bool, e.g. ``GCMModel.is_valid``.
+
+    Returns:
+        (K, N, 4) a fresh array.
+    """
+    q0 = np.array(starts, dtype=np.float64)
+    if noise <= 0 or len(q0) == 0:
         return q0
     scale = np.full(4, float(noise))
     if planar:
         scale[2] = 0.0
+    out = q0.copy()
+    pending = np.arange(len(q0))
     for _ in range(max_tries):
-        q = q0 + rng.normal(size=q0.shape) * scale
-        if admissible(q):
-            return q
-    return q0
+        cand = np.stack([q0[k] + rngs[k].normal(size=q0[k].shape) * scale for k in pending])
+        ok = np.asarray(admissible(cand), dtype=bool)
+        out[pending[ok]] = cand[ok]
+        pending = pending[~ok]
+        if len(pending) == 0:
+            break
+    return out

@@ -26,7 +26,7 @@ from gcm_env.envs.common import (
     resolve_task_config,
 )
 from gcm_env.envs.curriculum import StartCurriculum, resolve_curriculum
-from gcm_env.task import TaskConfig
+from gcm_env.task import TaskConfig, sample_starts
 
 __all__ = ["GCMVectorEnv"]
 
@@ -204,17 +204,30 @@ class GCMVectorEnv(VectorEnv):
 
     def _start_configs(self, mask: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """(B, N, 4) start configurations; rows where ``mask`` is set are freshly drawn (from
-        ``start`` (B, N, 4) if given, as the single env does)."""
+        ``start`` (B, N, 4) if given), each from its own generator as the single env draws
+        (:func:`~gcm_env.envs.common.draw_start`), the noise rounds checked in one batch."""
         q0 = np.array(self.dynamics.q)
-        for i in np.flatnonzero(mask):
-            q0[i] = draw_start(
-                self.world,
-                self._rngs[i],
-                start_noise=self.start_noise,
-                start=None if start is None else start[i],
-                curriculum=self.curriculum,
-                planar=self.planar,
-            )
+        rows = np.flatnonzero(mask)
+        if len(rows) == 0:
+            return q0
+        nominal = np.stack(
+            [
+                draw_start(
+                    self.world,
+                    self._rngs[i],
+                    start=None if start is None else start[i],
+                    curriculum=self.curriculum,
+                )
+                for i in rows
+            ]
+        )
+        q0[rows] = sample_starts(
+            nominal,
+            self.start_noise,
+            [self._rngs[i] for i in rows],
+            self.world.model.is_valid,
+            planar=self.planar,
+        )
         return q0
 
     def _check_starts(self, start: Any) -> np.ndarray:
