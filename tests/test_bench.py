@@ -8,7 +8,11 @@ killed whatever the speed.
 from __future__ import annotations
 
 import os
+import signal
 import sqlite3
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -220,3 +224,46 @@ def test_cli_bench_and_report(tmp_path, capsys):
     assert gcm(["bench", "--planners", "trrt+bogus", "--db", str(db)]) == 2
     assert "unknown post-processing 'bogus'" in capsys.readouterr().err
     assert gcm(["bench-report", str(tmp_path / "none.db")]) == 2
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to find the run processes")
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_kills_the_runs_and_the_sweep_resumes(tmp_path, sig):
+    db = tmp_path / "i.db"
+    cmd = [sys.executable, "-m", "baselines.cli", "bench", "--planners", "trrt", "--scenarios",
+           "enclosed", "--seeds", "3", "--time-limit", "300", "--workers", "2", "--db", str(db),
+           "-q"]  # fmt: skip
+    p = subprocess.Popen(
+        cmd,
+        cwd=HERE.parent,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    runs: list[int] = []
+    for _ in range(1200):  # until two runs are going (bounded poll, not a speed assumption)
+        runs = [g for c in _children(p.pid) for g in _children(c)]
+        if len(runs) >= 2:
+            break
+        time.sleep(0.1)
+    assert len(runs) >= 2
+    p.send_signal(sig)
+    assert p.wait(timeout=120) == 130
+    assert "rerun the same command to resume" in p.stderr.read()
+    for pid in runs:
+        assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text()
+    assert runs_of(db) == []  # nothing finished: nothing half-recorded

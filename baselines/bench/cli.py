@@ -15,6 +15,7 @@ input.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from typing import Any
 
@@ -68,9 +69,12 @@ def _seeds(text: str) -> list[int]:
     return out
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from baselines.bench.planner import parse_spec
-    from baselines.bench.runner import sweep
     from baselines.bench.suite import resolve_scenarios
 
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
@@ -80,7 +84,31 @@ def cmd_bench(args: argparse.Namespace) -> int:
         parse_spec(p)
     scenarios = resolve_scenarios(args.scenarios)
     log = None if not args.verbose else (lambda m: print(m, file=sys.stderr, flush=True))
-    summary = sweep(
+    # SIGTERM (a scheduler, `kill`) stops the sweep as Ctrl-C does: the runs in flight killed
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        summary = _sweep(args, planners, scenarios, log)
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: the runs that finished are in {args.db}; rerun the same command to "
+            "resume",
+            file=sys.stderr,
+        )
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    status = ", ".join(f"{k} {v}" for k, v in sorted(summary.by_status.items())) or "nothing run"
+    print(
+        f"{args.db}: {summary.total} runs, {summary.skipped} already recorded, "
+        f"{summary.ran} run now ({status})"
+    )
+    return 0
+
+
+def _sweep(args: argparse.Namespace, planners, scenarios, log):
+    from baselines.bench.runner import sweep
+
+    return sweep(
         planners,
         scenarios,
         args.seeds,
@@ -95,12 +123,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         log=log,
     )
-    status = ", ".join(f"{k} {v}" for k, v in sorted(summary.by_status.items())) or "nothing run"
-    print(
-        f"{args.db}: {summary.total} runs, {summary.skipped} already recorded, "
-        f"{summary.ran} run now ({status})"
-    )
-    return 0
 
 
 def cmd_bench_report(args: argparse.Namespace) -> int:
