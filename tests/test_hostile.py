@@ -122,7 +122,7 @@ def test_gym_make_refuses_a_hostile_file_with_a_scenario_error():
     import gcm_env  # noqa: F401 - registers the environments
 
     with pytest.raises(ScenarioError, match="gcm.c_max: expected a finite number"):
-        gym.make("gcm_env/GCM-v0", scenario=str(HOSTILE / "huge_int.yaml"))
+        gym.make("gcm_env/GCM-v1", scenario=str(HOSTILE / "huge_int.yaml"))
 
 
 def test_errors_are_one_line_in_the_c_locale(tmp_path):
