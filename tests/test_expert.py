@@ -70,3 +70,14 @@ def test_expert_succeeds_on_academic_3d_and_diff_drive(env_id):
     info, lams, _, lam_min, _ = run_expert(env_id, 0, max_episode_steps=5000)
     assert info["termination_cause"] == "success", info["termination_cause"]
     assert lams.min() >= lam_min
+
+
+def test_expert_on_gcm_v1_with_a_scenario_file_of_another_fleet_size(tmp_path):
+    from gcm_env.generate import generate_forest
+    from gcm_env.scenario import save_scenario
+
+    path = tmp_path / "two.yaml"
+    save_scenario(generate_forest(7, size=(12.0, 12.0, 4.0), n_robots=2), path)
+    info, lams, _, lam_min, _ = run_expert("gcm_env/GCM-v1", 1, scenario=str(path))
+    assert info["termination_cause"] == "success"
+    assert lams.min() >= lam_min
