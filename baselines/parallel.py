@@ -176,7 +176,12 @@ def _run_ray(
         raise RuntimeError("the Ray backend needs ray: pip install 'gcm-env[rl]'") from exc
     started = False
     if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        kwargs = {}
+        if address is None:  # a local Ray: its workers import fn's module as this process does
+            path = [os.getcwd(), *os.environ.get("PYTHONPATH", "").split(os.pathsep)]
+            env = {"PYTHONPATH": os.pathsep.join(filter(None, path))}
+            kwargs["runtime_env"] = {"env_vars": env}
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, **kwargs)
         started = True
     remote = ray.remote(max_retries=0)(_guarded)
     if workers is None:

@@ -69,6 +69,9 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child between 
 class OMPLTRRT:
     """OMPL 1.7's ``og.TRRT`` on the harness's problem (see the module docstring).
 
+    ``solve`` takes OMPL's time budget only: ``max_iterations`` is not passed on (OMPL's
+    ``solve(time)`` has no iteration budget).
+
     Args:
         python: the OMPL interpreter (default :func:`ompl_python`).
         validator: ``"batched"`` or ``"discrete"``.
