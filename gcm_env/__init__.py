@@ -56,6 +56,19 @@ if _cache is not None:
 
         _numba_config.reload_config()
 
+# --- the start/goal check of load_scenario(check=True) lives next to the model --------------
+from gcm_env.scenario import Scenario as _Scenario  # noqa: E402 - after the cache set-up
+from gcm_env.scenario import set_start_goal_check as _set_check  # noqa: E402
+
+
+def _check_scenario(scenario: _Scenario) -> None:
+    from gcm_env.connectivity import check_scenario  # the model (numba) loads on first check
+
+    check_scenario(scenario)
+
+
+_set_check(_check_scenario)
+
 # --- environments (registration is cheap: the env modules load on first make) ---------------
 from gcm_env.envs.registration import register_envs as _register_envs  # noqa: E402 - after the cache set-up
 

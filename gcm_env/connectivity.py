@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from gcm_env.geometry import ObstacleField, aabb_gap, point_closest, segment_closest
-from gcm_env.scenario import Bounds, GCMParams, Scenario
+from gcm_env.scenario import Bounds, GCMParams, Scenario, ScenarioError
 
 # Eigen-solver noise makes a disconnected graph's lambda2 about +-1e-16; snap it to exactly 0.
 _LAMBDA2_ZERO = 1e-12
@@ -679,6 +679,21 @@ class GCMModel:
         else:
             why = "the links are too weak (range, line of sight or preferred distance)"
         return f"lambda2 = {lam:.4f} is below lambda2_min = {prm.lambda2_min}: {why}"
+
+
+def check_scenario(scenario: Scenario) -> None:
+    """Raise ScenarioError unless the scenario's start and goal are valid configurations.
+
+    ``load_scenario(..., check=True)`` calls it (installed by ``gcm_env/__init__.py``).
+    """
+    model = GCMModel.from_scenario(scenario)
+    for key in ("start", "goal"):
+        why = model.explain_invalid(getattr(scenario, key))
+        if why is not None:
+            raise ScenarioError(
+                f"{scenario.source or scenario.name}: fleet.{key} is not a valid "
+                f"configuration: {why}"
+            )
 
 
 def _snap(lam: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ import math
 import os
 import reprlib
 import sys
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -407,22 +408,22 @@ def scenario_from_dict(data: Any, *, source: str = "<dict>", check: bool = True)
         source=source,
     )
     if check:
-        check_scenario(scenario)
+        if _start_goal_check is None:
+            raise RuntimeError("no start/goal check installed: import gcm_env first")
+        _start_goal_check(scenario)
     return scenario
 
 
-def check_scenario(scenario: Scenario) -> None:
-    """Raise :class:`ScenarioError` unless start and goal are valid GCM configurations."""
-    from gcm_env.connectivity import GCMModel  # connectivity imports this module
+# The start/goal check needs the GCM model, which imports this module. The package root
+# (gcm_env/__init__.py) installs gcm_env.connectivity.check_scenario here, so this module
+# imports no part of the model.
+_start_goal_check: Callable[[Scenario], None] | None = None
 
-    model = GCMModel.from_scenario(scenario)
-    for key in ("start", "goal"):
-        why = model.explain_invalid(getattr(scenario, key))
-        if why is not None:
-            raise ScenarioError(
-                f"{scenario.source or scenario.name}: fleet.{key} is not a valid "
-                f"configuration: {why}"
-            )
+
+def set_start_goal_check(check: Callable[[Scenario], None]) -> None:
+    """Install the function ``check=True`` calls: it raises ScenarioError for a bad start/goal."""
+    global _start_goal_check
+    _start_goal_check = check
 
 
 def load_scenario(name_or_path: str | os.PathLike, *, check: bool = True) -> Scenario:

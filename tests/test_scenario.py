@@ -152,3 +152,31 @@ def test_round_trip(tmp_path, shipped_scenario):
     assert scenario_to_dict(again) == scenario_to_dict(shipped_scenario)
     np.testing.assert_allclose(again.start, shipped_scenario.start)
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_scenario_imports_no_part_of_the_model():
+    # the start/goal check lives next to the model (gcm_env.connectivity.check_scenario)
+    import ast
+    from pathlib import Path
+
+    import gcm_env.scenario as mod
+
+    tree = ast.parse(Path(mod.__file__).read_text())
+    imported = {
+        n.module if isinstance(n, ast.ImportFrom) else a.name
+        for n in ast.walk(tree)
+        if isinstance(n, (ast.Import, ast.ImportFrom))
+        for a in n.names
+    }
+    assert not {m for m in imported if m and m.split(".")[-1] in ("connectivity", "geometry")}
+
+
+def test_check_true_still_refuses_an_invalid_start():
+    from gcm_env.connectivity import check_scenario
+
+    d = scenario_to_dict(load_scenario("academic"))
+    d["fleet"]["start"][1] = list(d["fleet"]["start"][0])  # two robots at one point
+    with pytest.raises(ScenarioError, match=r"fleet\.start is not a valid configuration"):
+        scenario_from_dict(d, source="x.yaml")
+    with pytest.raises(ScenarioError, match="alpha cylinder"):
+        check_scenario(scenario_from_dict(d, source="x.yaml", check=False))
