@@ -127,7 +127,8 @@ class _HeldSignals:
     def __enter__(self) -> _HeldSignals:
         if threading.current_thread() is threading.main_thread():  # signal() works only there
             for sig in _HELD_SIGNALS:
-                self.saved[sig] = signal.signal(sig, self._handler)
+                if signal.getsignal(sig) is not None:  # None: a C handler we could not restore
+                    self.saved[sig] = signal.signal(sig, self._handler)
         return self
 
     def __exit__(self, *exc: object) -> None:
