@@ -163,6 +163,10 @@ class TRRTParams:
         range_fraction: enhanced test: ``T <- T / 2**((c_j - c_i) / (range_fraction * range))``.
         n_fail_max: original test: double ``T`` after this many consecutive failures.
         cost_threshold: reject any new node costlier than this (default: no threshold).
+        min_cost_range: floor of the tree's cost range in the enhanced test's cooling, cost
+            units (> 0). A tree whose nodes all cost about the same (cheap start and goal, as
+            on ``warehouse``) otherwise cools by ``2**(dc / (range_fraction * 1))`` at every
+            small climb and never climbs the barrier of a narrow passage.
         relabel_samples: give a sample's robot positions to the robots of its nearest node so
             that no swap of two robots would shorten the step (:func:`relabel_toward`).
             The samplers' robots are interchangeable (the GCM chain order is a random
@@ -191,6 +195,7 @@ class TRRTParams:
     n_fail_max: int = 10
     cost_threshold: float = math.inf
     relabel_samples: bool | None = None
+    min_cost_range: float = 1.0
     initial_capacity: int = 1024
     batch_size: int = 16
 
@@ -214,6 +219,8 @@ class TRRTParams:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+        if not (math.isfinite(self.min_cost_range) and self.min_cost_range > 0):
+            raise ValueError(f"min_cost_range must be finite and > 0, got {self.min_cost_range}")
         if self.n_fail_max < 1 or self.initial_capacity < 2:
             raise ValueError(
                 f"n_fail_max must be >= 1 and initial_capacity >= 2, got {self.n_fail_max}, "
@@ -557,7 +564,8 @@ class TRRT:
         if p.transition == "enhanced":
             # Devaurs 2013: deterministic acceptance, self-tuning temperature.
             if math.exp(-dc / tree.temperature) > 0.5:
-                cost_range = max(1.0, max(tree.c_max, c_j) - min(tree.c_min, c_j))
+                span = max(tree.c_max, c_j) - min(tree.c_min, c_j)
+                cost_range = max(p.min_cost_range, span)
                 tree.temperature /= 2.0 ** (dc / (p.range_fraction * cost_range))
                 return "accept"
             tree.temperature *= 2.0**p.temperature_exponent

@@ -226,6 +226,8 @@ def test_progress_callback_and_parameters(open_problem):
         TRRTParams(transition="fast")
     with pytest.raises(ValueError, match="delta"):
         TRRTParams(delta=0)
+    with pytest.raises(ValueError, match="min_cost_range"):
+        TRRTParams(min_cost_range=0.0)
     with pytest.raises(ValueError, match="budget|time_limit"):
         planner.solve(open_problem.scenario.start, open_problem.scenario.goal, time_limit=None)
     assert TRRTParams().to_dict()["cost_threshold"] is None  # JSON-safe
@@ -359,3 +361,22 @@ def test_planner_modules_import_no_geometry():
     )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == ""
+
+
+def test_relabel_toward_never_lengthens_the_step_and_only_permutes():
+    from baselines.trrt import relabel_toward
+
+    rng = np.random.default_rng(3)
+    q_from = rng.uniform(0, 5, (20, 6, 4))
+    q_to = rng.uniform(0, 5, (20, 6, 4))
+    out = relabel_toward(q_from, q_to)
+    for k in range(20):  # the same rows, in another order
+        assert sorted(map(tuple, out[k])) == sorted(map(tuple, q_to[k]))
+    before = np.sum((q_to[..., :3] - q_from[..., :3]) ** 2, axis=(1, 2))
+    after = np.sum((out[..., :3] - q_from[..., :3]) ** 2, axis=(1, 2))
+    assert np.all(after <= before + 1e-12)
+    # 2-swap optimal: no swap of two robots shortens any step
+    d2 = np.sum((q_from[:, :, None, :3] - out[:, None, :, :3]) ** 2, axis=-1)
+    for a in range(6):
+        for b in range(a + 1, 6):
+            assert np.all(d2[:, a, a] + d2[:, b, b] <= d2[:, a, b] + d2[:, b, a] + 1e-9)
