@@ -132,7 +132,7 @@ def test_interrupted_sweep_resumes(tmp_path):
 
 def test_database_has_ompl_tables_and_the_post_processing(tmp_path):
     db = tmp_path / "b.db"
-    run(db, ["trrt+neb"], seeds=[0])
+    run(db, ["trrt+neb+shortcut"], seeds=[0])
     con = sqlite3.connect(db)
     tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     assert {"experiments", "plannerConfigs", "runs", "progress", "enums"} <= tables
