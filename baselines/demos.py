@@ -341,7 +341,7 @@ def make_demos(
     _write_dataset(root, dataset_id, kept, env, manifest, records)
     env.close()
     shutil.rmtree(staging, ignore_errors=True)
-    _remove_if_empty(staging.parent)
+    _remove_empty_folders(staging.parent, root / _STAGING)
     return DemoSummary(
         dataset_id, final, episodes, len(kept), _successes(done), resumed, _elapsed(t0)
     )
@@ -389,14 +389,14 @@ def _staging_dir(root: Path, dataset_id: str, manifest: dict) -> Path:
     return staging
 
 
-def _remove_if_empty(path: Path) -> None:
+def _remove_empty_folders(path: Path, top: Path) -> None:
+    """Remove ``path`` and its parents up to ``top`` (included) while they are empty."""
     for p in (path, *path.parents):
-        if p.name == _STAGING or _STAGING in p.parts:
-            try:
-                p.rmdir()
-            except OSError:
-                return
-        else:
+        try:
+            p.rmdir()
+        except OSError:
+            return
+        if p == top:
             return
 
 
