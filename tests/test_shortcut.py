@@ -59,7 +59,7 @@ def academic():
 
 @pytest.fixture(scope="module")
 def raw(academic):
-    path, st = plan_once(academic, 0, time_limit=None, max_iterations=100_000)
+    path, st = plan_once(academic, 0, time_limit=None, max_iterations=100_000, relabel_samples=True)
     assert path is not None, st.failure
     return path
 
