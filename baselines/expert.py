@@ -22,7 +22,8 @@ trajectory every step:
 
 Commands are scaled to the env's action in [-1, 1]. The expert replans from the current state
 when the largest position error exceeds ``replan_error`` or when a plan failed (then it holds
-still and tries again with a new seed), at most ``max_plans`` plans an episode; after the
+still and tries again with a new seed and the ``fallback_overrides`` of the planner, a gentler
+transition test with a larger budget), at most ``max_plans`` plans an episode; after the
 trajectory's end it servoes each robot onto its goal position.
 
 Every random choice comes from the seed given to :meth:`ExpertPolicy.reset` (plan ``k`` of an
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -54,6 +56,12 @@ class ExpertConfig:
         pipeline: the planner pipeline's settings (planner, budgets, NEB sweeps, shortcutting,
             margin). Its ``limits`` are replaced by the env's, times ``limit_fraction``. The
             default budgets are iterations (deterministic), with no wall-clock limit.
+        fallback_overrides, fallback_iterations: after a failed plan, the next plans use these
+            T-RRT settings and iteration budget. The default is a gentler cooling of the
+            transition test (the temperature falls with climbs measured against the whole cost
+            range, at least 100), which crosses cost barriers between cheap start and goal
+            formations (``warehouse``: the paper's settings need 169k iterations there, these
+            10k-32k) at the price of costlier raw paths.
         limit_fraction: fraction of the env's speed, acceleration and yaw-rate limits the
             trajectory may use (the rest is the tracker's headroom).
         k_p: position gain, 1/s. k_yaw: yaw gain, 1/s.
@@ -65,8 +73,12 @@ class ExpertConfig:
     """
 
     pipeline: PipelineConfig = field(
-        default_factory=lambda: PipelineConfig(time_limit=None, max_iterations=300_000)
+        default_factory=lambda: PipelineConfig(time_limit=None, max_iterations=50_000)
     )
+    fallback_overrides: Mapping[str, Any] = field(
+        default_factory=lambda: {"range_fraction": 1.0, "min_cost_range": 100.0}
+    )
+    fallback_iterations: int = 300_000
     limit_fraction: float = 0.8
     k_p: float = 2.0
     k_yaw: float = 2.0
@@ -84,6 +96,8 @@ class ExpertConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ExpertConfig.{name} = {v!r} must be finite and > 0")
+        if self.fallback_iterations < 1:
+            raise ValueError("ExpertConfig.fallback_iterations must be >= 1")
         if self.max_plans < 1:
             raise ValueError(f"ExpertConfig.max_plans = {self.max_plans!r} must be >= 1")
 
@@ -139,6 +153,7 @@ class ExpertPolicy:
         self._limits = env_limits(sim.dynamics, self.config.limit_fraction)
         self._cmd_scale = env_limits(sim.dynamics)
         self.plans = 0
+        self._failed_plans = 0
         self.planning_s = 0.0
         self.plan_stats = []
         self.trajectory = None
@@ -162,11 +177,18 @@ class ExpertPolicy:
         t0 = time.perf_counter()
         sim = self._sim
         cfg = replace(self.config.pipeline, limits=self._limits)
+        if self._failed_plans:
+            cfg = replace(
+                cfg,
+                max_iterations=self.config.fallback_iterations,
+                planner_overrides={**cfg.planner_overrides, **self.config.fallback_overrides},
+            )
         seed = np.random.SeedSequence([self._seed, self.plans])
         self.plans += 1
         result = run_pipeline(self._get_problem(), cfg, start=sim.state.q.copy(), seed=seed)
         self.plan_stats.append({"solved": result.solved, "failure": result.failure, **result.stats})
         traj = result.trajectory if result.solved else None
+        self._failed_plans += traj is None
         self.trajectory = traj
         self._t = 0.0
         self.planning_s += time.perf_counter() - t0
