@@ -147,13 +147,11 @@ class TRRTParams:
             Every path must climb to the goal's cost, so such a climb is no detour and crosses
             no barrier above the goal, the property the spec's monotone rule guarantees for a
             direct connection; a step costlier than the goal still faces the transition test
-            (and ``cost_threshold``). On ``academic`` (goal cost 16.5 among formations of cost
-            about 3), seeds 0-9, it solved 10 of 10 within 60 s against 9 of 10 and took a
-            median of about 16 500 iterations against 29 000: the enhanced test cools the tree
-            by ``2**(dc / (range_fraction * range))`` at every accepted climb, so a climb of 13
-            in ``delta`` steps stalls until rejections warm it again.
+            (and ``cost_threshold``). The enhanced test cools the tree by
+            ``2**(dc / (range_fraction * range))`` at every accepted climb, so without this a
+            climb to an expensive goal in ``delta`` steps stalls until rejections warm it
+            again (figures in docs/results.md, "Planner settings").
             False: every step faces the transition test (T-RRT's rule for every extension).
-            Without the transition test at all the paths crossed barriers of cost 70-95.
         connect_factor: try a ``"direct"`` connection when the target is within this many
             ``delta``.
         max_connect_steps: longest greedy connection, in steps.
