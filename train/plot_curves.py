@@ -4,8 +4,11 @@
         --level BC=0.85 --level expert=0.95 --out docs/img/learning_curves.png
 
 ``--run LABEL=FOLDER`` reads ``FOLDER/curve.json`` (points with ``env_steps`` and
-``success_rate``, as ``train/ppo.py`` writes them); ``--level LABEL=RATE`` draws a horizontal
-line (a policy that uses no env steps, such as BC or the expert). Written atomically.
+``success_rate``, as ``train/ppo.py`` writes them: episodes from the scenario's start, validation
+seeds); ``--tb LABEL=FOLDER`` plots SB3's ``rollout/success_rate`` from the TensorBoard logs
+under ``FOLDER/tb`` (the training episodes, curriculum starts included); ``--level LABEL=RATE``
+draws a horizontal line (a policy that uses no env steps, such as BC or the expert). Written
+atomically.
 """
 
 from __future__ import annotations
@@ -27,9 +30,24 @@ def _pair(text: str) -> tuple[str, str]:
     return label, value
 
 
+def _tb_success(folder: Path) -> tuple[list[int], list[float]]:
+    """SB3's ``rollout/success_rate`` (step, value) from every event file under ``folder``."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    points = []
+    for f in sorted(folder.rglob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(f))
+        acc.Reload()
+        if "rollout/success_rate" in acc.Tags().get("scalars", []):
+            points += [(e.step, e.value) for e in acc.Scalars("rollout/success_rate")]
+    points.sort()
+    return [p[0] for p in points], [p[1] for p in points]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run", type=_pair, action="append", default=[], metavar="LABEL=DIR")
+    parser.add_argument("--tb", type=_pair, action="append", default=[], metavar="LABEL=DIR")
     parser.add_argument("--level", type=_pair, action="append", default=[], metavar="LABEL=RATE")
     parser.add_argument("--title", default="Academic-v1, validation seeds")
     parser.add_argument("--out", required=True, metavar="PNG")
@@ -48,8 +66,13 @@ def main(argv: list[str] | None = None) -> None:
         curve = json.loads(path.read_text())
         steps = [p["env_steps"] for p in curve]
         ax.plot(steps, [p["success_rate"] for p in curve], marker="o", ms=3, label=label)
+    for label, folder in args.tb:
+        steps, values = _tb_success(Path(folder) / "tb")
+        if not steps:
+            parser.error(f"--tb {label}: no rollout/success_rate under {folder}/tb")
+        ax.plot(steps, values, lw=1, alpha=0.8, label=label)
     for k, (label, rate) in enumerate(args.level):
-        ax.axhline(float(rate), ls="--", color=f"C{k + len(args.run)}", label=label)
+        ax.axhline(float(rate), ls="--", color=f"C{k + len(args.run) + len(args.tb)}", label=label)
     ax.set_xlabel("env steps")
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
