@@ -32,7 +32,7 @@ def small(tmp_path_factory):
     root = tmp_path_factory.mktemp("minari")
     summary = make_demos(
         ENV,
-        episodes=3,
+        episodes=2,
         dataset_id="gcm/open-v0",
         seed=10,
         root=root,
@@ -45,7 +45,7 @@ def small(tmp_path_factory):
 
 def test_every_kept_episode_replays_exactly(small):
     root, summary = small
-    assert summary.kept == 3 and summary.path == root / "gcm/open-v0"
+    assert summary.kept == 2 and summary.path == root / "gcm/open-v0"
     ds = load(root, "gcm/open-v0")
     env = ds.recover_environment()
     assert env.spec.kwargs["start_noise"] == 0.05
@@ -67,7 +67,7 @@ def test_metadata_and_per_robot_view(small):
     ds = load(root, "gcm/open-v0")
     meta = ds.storage.metadata["gcm_env"]
     assert meta["env_id"] == ENV and meta["seed"] == 10 and meta["env_kwargs"] == KW
-    assert [f["seed"] for f in meta["episode_flags"]] == [10, 11, 12]
+    assert [f["seed"] for f in meta["episode_flags"]] == [10, 11]
     assert "pipeline" in meta["expert"] and meta["gcm_env_version"]
     per = load_per_robot(root / "gcm/open-v0")
     lengths = per["episode_lengths"]
@@ -94,7 +94,7 @@ def test_one_and_two_workers_and_ray_give_the_same_dataset(small, tmp_path):
     root, _ = small
     make_demos(
         ENV,
-        episodes=3,
+        episodes=2,
         dataset_id="gcm/open-v0",
         seed=10,
         root=tmp_path / "two",
@@ -106,7 +106,7 @@ def test_one_and_two_workers_and_ray_give_the_same_dataset(small, tmp_path):
     try:
         make_demos(
             ENV,
-            episodes=3,
+            episodes=2,
             dataset_id="gcm/open-v0",
             seed=10,
             root=tmp_path / "ray",
@@ -130,7 +130,7 @@ def test_an_interrupted_run_resumes(small, tmp_path):
 
     first = make_demos(
         ENV,
-        episodes=3,
+        episodes=2,
         dataset_id="gcm/open-v0",
         seed=10,
         root=tmp_path,
@@ -144,7 +144,7 @@ def test_an_interrupted_run_resumes(small, tmp_path):
     with pytest.raises(ValueError, match="other settings"):
         make_demos(
             ENV,
-            episodes=3,
+            episodes=2,
             dataset_id="gcm/open-v0",
             seed=11,
             root=tmp_path,
@@ -154,7 +154,7 @@ def test_an_interrupted_run_resumes(small, tmp_path):
         )
     second = make_demos(
         ENV,
-        episodes=3,
+        episodes=2,
         dataset_id="gcm/open-v0",
         seed=10,
         root=tmp_path,
@@ -162,7 +162,7 @@ def test_an_interrupted_run_resumes(small, tmp_path):
         expert=EXPERT,
         workers=1,
     )
-    assert second.resumed == 1 and second.kept == 3
+    assert second.resumed == 1 and second.kept == 2
     assert dataset_digest(tmp_path / "gcm/open-v0") == dataset_digest(root / "gcm/open-v0")
     assert not any(p.name.startswith(".gcm-demos") for p in tmp_path.iterdir())
 

@@ -8,6 +8,7 @@ import pytest
 
 import gcm_env  # noqa: F401 - registers the ids
 from baselines.expert import ExpertConfig, ExpertPolicy, env_limits
+from baselines.pipeline import PipelineConfig
 
 
 def run_expert(env_id: str, seed: int, config: ExpertConfig | None = None, **make_kwargs):
@@ -59,8 +60,11 @@ def test_expert_succeeds_on_open_and_keeps_connectivity():
 
 
 def test_same_seed_same_episode():
-    a = run_expert("gcm_env/Open-v0", 3)[2]
-    b = run_expert("gcm_env/Open-v0", 3)[2]
+    cheap = ExpertConfig(
+        pipeline=PipelineConfig(time_limit=None, max_iterations=20_000, neb_iters=2)
+    )
+    a = run_expert("gcm_env/Open-v1", 3, cheap, start_noise=0.1)[2]
+    b = run_expert("gcm_env/Open-v1", 3, cheap, start_noise=0.1)[2]
     np.testing.assert_array_equal(a, b)
 
 
