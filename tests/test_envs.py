@@ -212,7 +212,7 @@ def test_make_vec_uses_the_native_vector_env():
     assert obs.shape == (1024, envs.single_observation_space.shape[0])
     obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
     assert reward.shape == (1024,) and np.isfinite(obs).all()
-    assert envs.unwrapped.max_episode_steps == 300
+    assert envs.unwrapped.max_episode_steps == gym.spec("gcm_env/Academic-v0").max_episode_steps
     envs.close()
 
 

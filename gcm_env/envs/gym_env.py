@@ -169,7 +169,8 @@ class GCMEnv(gym.Env):
       ``info["cost"]`` is the constraint cost; time limits for the planner expert.
     * v0: initial release. Since v1's release, on every version: the hard requirements are the
       model's (the alpha cylinder includes its boundary), an invalid ``start`` option raises,
-      and ``step()`` after termination raises.
+      and ``step()`` after termination raises; the v0 time limits were raised to fit the
+      planner expert (1.5 times its 95th-percentile episode length).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}

@@ -7,26 +7,26 @@ ids are registered in PettingZoo's registries (``pettingzoo.make("parallel", id)
 :class:`~gcm_env.envs.parallel_env.GCMParallelEnv`, ``pettingzoo.make("aec", id)`` its AEC
 form), with ``max_cycles`` equal to ``max_episode_steps``.
 
-| id | scenario | dynamics | max_episode_steps | native vector env |
+| id | scenario | dynamics | max_episode_steps v0 / v1 | native vector env |
 |---|---|---|---|---|
-| ``gcm_env/Academic-v0`` | ``academic`` | ``kinematic3d`` | 300 | yes |
-| ``gcm_env/Forest-v0`` | ``forest`` | ``kinematic3d`` | 600 | yes |
-| ``gcm_env/Open-v0`` | ``open`` (no obstacles) | ``kinematic3d`` | 400 | yes |
-| ``gcm_env/RandomForest-v0`` | generated at each reset | ``kinematic3d`` | 600 | no |
-| ``gcm_env/PlanarAcademic-v0`` | ``planar_academic`` | ``planar``, holonomic | 300 | yes |
-| ``gcm_env/PlanarAcademicDiffDrive-v0`` | ``planar_academic`` | ``planar``, diff | 400 | yes |
-| ``gcm_env/PlanarWarehouse-v0`` | ``warehouse`` | ``planar``, holonomic | 400 | yes |
-| ``gcm_env/GCM-v0`` | ``scenario=`` name or path | any | 1000 | yes |
+| ``gcm_env/Academic-v*`` | ``academic`` | ``kinematic3d`` | 1000 / 1000 | yes |
+| ``gcm_env/Forest-v*`` | ``forest`` | ``kinematic3d`` | 800 / 2000 | yes |
+| ``gcm_env/Open-v*`` | ``open`` (no obstacles) | ``kinematic3d`` | 400 / 1000 | yes |
+| ``gcm_env/RandomForest-v*`` | generated at each reset | ``kinematic3d`` | 600 / 2000 | no |
+| ``gcm_env/PlanarAcademic-v*`` | ``planar_academic`` | ``planar``, holonomic | 900 / 1000 | yes |
+| ``gcm_env/PlanarAcademicDiffDrive-v*`` | ``planar_academic`` | diff drive | 1600 / 1600 | yes |
+| ``gcm_env/PlanarWarehouse-v*`` | ``warehouse`` | ``planar``, holonomic | 850 / 1000 | yes |
+| ``gcm_env/GCM-v*`` | ``scenario=`` name or path | any | 1000 / 2000 | yes |
 
-Every id also exists as ``-v1``: the same scenario and dynamics with the learnable task
-(``task_version=1``, :meth:`gcm_env.task.TaskConfig.v1`, whose ``horizon`` is the id's time
-limit) and the v1 column of ``_TABLE`` (1000 steps for academic-sized scenarios, 2000 for the
-forests, until the planner expert's episode lengths are measured: the limits must be at least
-1.5 times its 95th percentile on each id). The reward bound of v1 holds for episodes of at most
-``horizon`` steps: with a longer ``max_episode_steps`` pass ``horizon`` too, e.g.
-``gymnasium.make("gcm_env/Academic-v1", max_episode_steps=3000, horizon=3000)``. Every id but
-``RandomForest`` has the native vector env (``RandomForest`` has one obstacle field per fleet:
-see :class:`~gcm_env.envs.vector_env.GCMVectorEnv`).
+The limits fit the planner expert (:mod:`baselines.expert`): on every id it was measured on, at
+least 1.5 times its 95th-percentile episode length (docs/results.md); the v0 limits were raised
+to that when the expert came (v0 had 300 to 600 steps, too short for it). Every id also exists
+as ``-v1``: the same scenario and dynamics with the learnable task (``task_version=1``,
+:meth:`gcm_env.task.TaskConfig.v1`, whose ``horizon`` is the id's time limit). The reward bound
+of v1 holds for episodes of at most ``horizon`` steps: with a longer ``max_episode_steps`` pass
+``horizon`` too, e.g. ``gymnasium.make("gcm_env/Academic-v1", max_episode_steps=3000,
+horizon=3000)``. Every id but ``RandomForest`` has the native vector env (``RandomForest`` has
+one obstacle field per fleet: see :class:`~gcm_env.envs.vector_env.GCMVectorEnv`).
 
 ``RandomForest-v*`` draws a new :func:`gcm_env.generate.generate_forest` scenario (4 robots)
 from the env's ``np_random`` at every reset. ``GCM-v*`` defaults to ``academic``.
@@ -44,10 +44,12 @@ _PZ_PARALLEL = "gcm_env.envs.parallel_env:parallel_env"
 _PZ_AEC = "gcm_env.envs.parallel_env:env"
 
 # The one table of the ids: name -> (kwargs, v0 max_episode_steps, v1 max_episode_steps,
-# has a native vector env). The lead engineer sets the v1 limits from the expert's lengths.
+# has a native vector env). Every limit of an id the planner expert was measured on is at least
+# 1.5 times its 95th-percentile episode length there (docs/results.md, "The planner as an
+# expert"; benchmarks/bench_expert.py).
 _TABLE: dict[str, tuple[dict, int, int, bool]] = {
-    "Academic": ({"scenario": "academic"}, 300, 1000, True),
-    "Forest": ({"scenario": "forest"}, 600, 2000, True),
+    "Academic": ({"scenario": "academic"}, 1000, 1000, True),
+    "Forest": ({"scenario": "forest"}, 800, 2000, True),
     "Open": ({"scenario": "open"}, 400, 1000, True),
     "RandomForest": (
         {"scenario_generator": "forest", "generator_kwargs": {"n_robots": 4}},
@@ -57,19 +59,19 @@ _TABLE: dict[str, tuple[dict, int, int, bool]] = {
     ),
     "PlanarAcademic": (
         {"scenario": "planar_academic", "dynamics": "planar", "drive": "holonomic"},
-        300,
+        900,
         1000,
         True,
     ),
     "PlanarAcademicDiffDrive": (
         {"scenario": "planar_academic", "dynamics": "planar", "drive": "diff_drive"},
-        400,
-        1000,
+        1600,
+        1600,
         True,
     ),
     "PlanarWarehouse": (
         {"scenario": "warehouse", "dynamics": "planar", "drive": "holonomic"},
-        400,
+        850,
         1000,
         True,
     ),
