@@ -12,7 +12,7 @@ form), with ``max_cycles`` equal to ``max_episode_steps``.
 | ``gcm_env/Academic-v*`` | ``academic`` | ``kinematic3d`` | 1000 / 1000 | yes |
 | ``gcm_env/Forest-v*`` | ``forest`` | ``kinematic3d`` | 800 / 2000 | yes |
 | ``gcm_env/Open-v*`` | ``open`` (no obstacles) | ``kinematic3d`` | 400 / 1000 | yes |
-| ``gcm_env/RandomForest-v*`` | generated at each reset | ``kinematic3d`` | 600 / 2000 | no |
+| ``gcm_env/RandomForest-v*`` | generated at each reset | ``kinematic3d`` | 800 / 2000 | no |
 | ``gcm_env/PlanarAcademic-v*`` | ``planar_academic`` | ``planar``, holonomic | 900 / 1000 | yes |
 | ``gcm_env/PlanarAcademicDiffDrive-v*`` | ``planar_academic`` | diff drive | 1600 / 1600 | yes |
 | ``gcm_env/PlanarWarehouse-v*`` | ``warehouse`` | ``planar``, holonomic | 850 / 1000 | yes |
@@ -53,7 +53,7 @@ _TABLE: dict[str, tuple[dict, int, int, bool]] = {
     "Open": ({"scenario": "open"}, 400, 1000, True),
     "RandomForest": (
         {"scenario_generator": "forest", "generator_kwargs": {"n_robots": 4}},
-        600,
+        800,
         2000,
         False,
     ),
