@@ -16,6 +16,7 @@ from dataclasses import replace
 from typing import Any
 
 from baselines.evaluate_cli import parse_env_kwarg
+from gcm_env.cli import int_in
 
 __all__ = ["add_demos_command", "cmd_demos"]
 
@@ -23,24 +24,8 @@ EXIT_NONE_KEPT = 3
 EXIT_INTERRUPTED = 130
 
 
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if not 1 <= v <= 10_000_000:
-        raise argparse.ArgumentTypeError(f"expected a number in [1, 1e7], got {text!r}")
-    return v
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if not 0 <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"expected a seed in [0, 2^63), got {text!r}")
-    return v
+_count = int_in(1, 10_000_000)
+_seed = int_in(0, 2**63 - 1)
 
 
 def add_demos_command(sub: Any) -> None:

@@ -22,34 +22,11 @@ from typing import Any
 __all__ = ["add_bench_commands"]
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (0 < v < 1e7):
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1e7), got {text!r}")
-    return v
+from gcm_env.cli import float_in, int_in
 
-
-def _non_negative_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (0 <= v < 1e7):
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1e7), got {text!r}")
-    return v
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if not 1 <= v <= 10_000_000:
-        raise argparse.ArgumentTypeError(f"expected a number in [1, 1e7], got {text!r}")
-    return v
+_positive_float = float_in(0.0, 1e7, open_lo=True)
+_non_negative_float = float_in(0.0, 1e7)
+_count = int_in(1, 10_000_000)
 
 
 def _seeds(text: str) -> list[int]:
