@@ -215,7 +215,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from gcm_env.scenario import load_scenario
 
     out = Path(args.out)
-    check_writable(out)  # before planning: a bad --out fails in a second, naming the path
+    check_writable(out, make_folders=True)  # before planning: a bad --out fails at once
     config = PipelineConfig(
         planner=args.planner,
         sampler=args.sampler,

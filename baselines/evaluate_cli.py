@@ -124,7 +124,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     for path in (args.json, args.video):
         if path is not None:
-            check_writable(path)
+            check_writable(path, make_folders=True)
     env_kwargs = dict(args.env_kwarg)
     update, close = _progress(len(args.seeds), args.quiet)
     try:

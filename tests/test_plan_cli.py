@@ -218,7 +218,8 @@ def test_out_is_checked_before_planning(tmp_path, monkeypatch, capsys):
         raise AssertionError("planned although --out cannot be written")
 
     monkeypatch.setattr(pipeline, "run_pipeline", must_not_run)
-    out = tmp_path / "missing" / "plan.json"
+    (tmp_path / "a_file").write_text("")
+    out = tmp_path / "a_file" / "plan.json"  # its folder can never exist
     assert main(["plan", "academic", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert str(out) in err and len(err.strip().splitlines()) == 1
@@ -244,3 +245,13 @@ def test_one_ctrl_c_after_the_search_keeps_the_plan(tmp_path, monkeypatch, capsy
     assert plan["interrupted"] is True
     assert plan["stats"]["smoother"]["iterations"] == 1  # the sweep in progress finished
     assert "interrupted" in capsys.readouterr().out
+
+
+def test_plan_makes_the_output_folder(tmp_path):
+    """`make plan` writes out/academic/plan.json on a fresh clone: missing folders are made."""
+    from baselines.cli import main
+
+    out = tmp_path / "new" / "deeper" / "plan.json"
+    assert main(["plan", "open", "--max-iterations", "20000", "--neb-iters", "1", "-q",
+                 "--out", str(out)]) == 0  # fmt: skip
+    assert out.is_file()
