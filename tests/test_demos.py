@@ -23,6 +23,12 @@ EXPERT = ExpertConfig(
 )
 
 
+def demos(root, seed=10, **kwargs):
+    """The 2-episode Open dataset gcm/open-v0 under ``root`` (``kwargs``: backend, callbacks)."""
+    return make_demos(ENV, episodes=2, dataset_id="gcm/open-v0", seed=seed, root=root,
+                      env_kwargs=KW, expert=EXPERT, **kwargs)  # fmt: skip
+
+
 def load(root, dataset_id):
     return minari.MinariDataset(root / dataset_id / "data")
 
@@ -30,16 +36,7 @@ def load(root, dataset_id):
 @pytest.fixture(scope="module")
 def small(tmp_path_factory):
     root = tmp_path_factory.mktemp("minari")
-    summary = make_demos(
-        ENV,
-        episodes=2,
-        dataset_id="gcm/open-v0",
-        seed=10,
-        root=root,
-        env_kwargs=KW,
-        expert=EXPERT,
-        workers=1,
-    )
+    summary = demos(root, workers=1)
     return root, summary
 
 
@@ -92,29 +89,10 @@ def test_metadata_and_per_robot_view(small):
 def test_one_and_two_workers_and_ray_give_the_same_dataset(small, tmp_path):
     ray = pytest.importorskip("ray")
     root, _ = small
-    make_demos(
-        ENV,
-        episodes=2,
-        dataset_id="gcm/open-v0",
-        seed=10,
-        root=tmp_path / "two",
-        env_kwargs=KW,
-        expert=EXPERT,
-        workers=2,
-    )
+    demos(tmp_path / "two", workers=2)
     ray.init(num_cpus=2, include_dashboard=False)
     try:
-        make_demos(
-            ENV,
-            episodes=2,
-            dataset_id="gcm/open-v0",
-            seed=10,
-            root=tmp_path / "ray",
-            env_kwargs=KW,
-            expert=EXPERT,
-            workers=2,
-            ray=True,
-        )
+        demos(tmp_path / "ray", workers=2, ray=True)
     finally:
         ray.shutdown()
     ref = dataset_digest(root / "gcm/open-v0")
@@ -128,40 +106,12 @@ def test_an_interrupted_run_resumes(small, tmp_path):
     def interrupt(rec, done, total):
         raise KeyboardInterrupt
 
-    first = make_demos(
-        ENV,
-        episodes=2,
-        dataset_id="gcm/open-v0",
-        seed=10,
-        root=tmp_path,
-        env_kwargs=KW,
-        expert=EXPERT,
-        workers=1,
-        on_episode=interrupt,
-    )
+    first = demos(tmp_path, workers=1, on_episode=interrupt)
     assert first.interrupted and first.episodes == 1 and first.path is None
     assert not (tmp_path / "gcm/open-v0").exists()
     with pytest.raises(ValueError, match="other settings"):
-        make_demos(
-            ENV,
-            episodes=2,
-            dataset_id="gcm/open-v0",
-            seed=11,
-            root=tmp_path,
-            env_kwargs=KW,
-            expert=EXPERT,
-            workers=1,
-        )
-    second = make_demos(
-        ENV,
-        episodes=2,
-        dataset_id="gcm/open-v0",
-        seed=10,
-        root=tmp_path,
-        env_kwargs=KW,
-        expert=EXPERT,
-        workers=1,
-    )
+        demos(tmp_path, seed=11, workers=1)
+    second = demos(tmp_path, workers=1)
     assert second.resumed == 1 and second.kept == 2
     assert dataset_digest(tmp_path / "gcm/open-v0") == dataset_digest(root / "gcm/open-v0")
     assert not any(p.name.startswith(".gcm-demos") for p in tmp_path.iterdir())
