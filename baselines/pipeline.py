@@ -25,6 +25,7 @@ import numpy as np
 
 from baselines.atrrt import ATRRT, ATRRTParams
 from baselines.cost import GCMObjective
+from baselines.guide import GuidedSampler, GuideParams
 from baselines.neb import NEBParams, NEBSmoother
 from baselines.sampling import Sampler, make_sampler
 from baselines.shortcut import ShortcutParams, Shortcutter
@@ -115,16 +116,34 @@ def build_problem(
     return Problem(scenario, model, space, checker, objective, float(margin), bounds_checker)
 
 
+def guided(guide: bool | GuideParams | None, space: FleetSpace) -> GuideParams | None:
+    """The guide settings a planner on ``space`` uses: ``guide`` None means planar only.
+
+    ``True`` or ``None`` on a planar space: :class:`~baselines.guide.GuideParams` defaults;
+    a ``GuideParams``: those (planar spaces only); ``False``, or any 3D space: no guide.
+    """
+    if space.fixed_height is None or guide is False:
+        return None
+    return guide if isinstance(guide, GuideParams) else GuideParams()
+
+
 def make_planner(
     problem: Problem,
     planner: str = "trrt",
     sampler: str | Sampler = "gcm",
     params: TRRTParams | ATRRTParams | None = None,
+    *,
+    guide: bool | GuideParams | None = None,
     **overrides,
 ) -> TRRT:
     """A planner by name: ``trrt`` (bidirectional T-RRT), ``trrt-mono``, ``atrrt``.
 
     ``overrides`` replace fields of the planner's parameter dataclass (e.g. ``delta=0.5``).
+    ``guide``: on a planar scenario a sampler given by name is wrapped in a
+    :class:`~baselines.guide.GuidedSampler` (a share of the samples filed along a workspace
+    guide path; :func:`guided`): ``None`` (default) or ``True`` with the default
+    :class:`~baselines.guide.GuideParams`, a ``GuideParams`` for others, ``False`` for none.
+    A sampler passed as an object is used as it is, and 3D scenarios never get a guide.
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; expected one of {', '.join(PLANNERS)}")
@@ -133,6 +152,9 @@ def make_planner(
         if isinstance(sampler, str)
         else sampler
     )
+    gp = guided(guide, problem.space) if isinstance(sampler, str) else None
+    if gp is not None and gp.fraction > 0:
+        smp = GuidedSampler(smp, problem.model, problem.space, gp)
     if planner == "atrrt":
         prm = params if params is not None else ATRRTParams()
         if not isinstance(prm, ATRRTParams):
@@ -157,6 +179,7 @@ def plan_once(
     sampler: str = "gcm",
     time_limit: float | None = 60.0,
     max_iterations: int | None = None,
+    guide: bool | GuideParams | None = None,
     **overrides,
 ) -> tuple[np.ndarray | None, PlannerStats]:
     """Plan one raw path (no smoothing): ``(path (M, N, 4) | None, stats)``.
@@ -168,6 +191,7 @@ def plan_once(
         planner: ``trrt`` | ``trrt-mono`` | ``atrrt``.
         sampler: ``gcm`` | ``standard``.
         time_limit: s. max_iterations: iteration budget.
+        guide: the planar workspace guide (:func:`make_planner`; default on planes only).
         overrides: planner parameters (fields of ``TRRTParams`` / ``ATRRTParams``).
     """
     result = plan_result(
@@ -177,6 +201,7 @@ def plan_once(
         sampler=sampler,
         time_limit=time_limit,
         max_iterations=max_iterations,
+        guide=guide,
         **overrides,
     )
     return result.path, result.stats
@@ -192,11 +217,12 @@ def plan_result(
     max_iterations: int | None = None,
     stop=None,
     progress=None,
+    guide: bool | GuideParams | None = None,
     **overrides,
 ) -> PlanResult:
     """Like :func:`plan_once` but returns the full :class:`PlanResult` (costs, lambda2)."""
     problem = scenario if isinstance(scenario, Problem) else build_problem(scenario)
-    p = make_planner(problem, planner, sampler, **overrides)
+    p = make_planner(problem, planner, sampler, guide=guide, **overrides)
     s = problem.scenario
     return solve_between(
         problem,
@@ -304,6 +330,10 @@ class PipelineConfig:
             Default ``{"relabel_samples": True}``: samples relabelled toward their nearest node
             in 3D as well as on planes (``TRRTParams.relabel_samples``; ``plan_once`` keeps
             the paper's planner, relabelling on planes only).
+        guide: the planar workspace guide (:func:`make_planner`, :mod:`baselines.guide`):
+            ``None`` (default): on planar scenarios only, with ``guide_params``; ``True``: the
+            same; ``False``: off. 3D scenarios never use it.
+        guide_params: its settings (:class:`~baselines.guide.GuideParams`).
     """
 
     planner: str = "trrt"
@@ -318,6 +348,8 @@ class PipelineConfig:
     limits: TrajectoryLimits = field(default_factory=TrajectoryLimits)
     blend: bool = True
     planner_overrides: Mapping[str, Any] = field(default_factory=lambda: {"relabel_samples": True})
+    guide: bool | None = None
+    guide_params: GuideParams = field(default_factory=GuideParams)
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -348,7 +380,12 @@ class PipelineConfig:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["planner_overrides"] = dict(self.planner_overrides)
+        d["guide_params"] = self.guide_params.to_dict()
         return d
+
+    def planner_guide(self) -> GuideParams | bool:
+        """What :func:`make_planner` gets as ``guide``: the settings, or False when off."""
+        return False if self.guide is False else self.guide_params
 
 
 @dataclass
@@ -449,7 +486,13 @@ def run_pipeline(
     stats.update(start_moved=s_moved, goal_moved=g_moved, margin=problem.margin)
 
     # 1. Plan.
-    planner = make_planner(problem, cfg.planner, cfg.sampler, **dict(cfg.planner_overrides))
+    planner = make_planner(
+        problem,
+        cfg.planner,
+        cfg.sampler,
+        guide=cfg.planner_guide(),
+        **dict(cfg.planner_overrides),
+    )
     stats["params"]["planner_params"] = planner.params.to_dict()
     on_plan = None
     if progress is not None:

@@ -396,6 +396,9 @@ class TRRT:
                 stats.stop_reason = f"invalid_{key}"
                 stats.failure = f"the {key} configuration is invalid: {why}"
                 return s
+        prepare = getattr(self.sampler, "prepare", None)
+        if prepare is not None:  # a sampler that depends on the endpoints (the planar guide)
+            prepare(start, goal)
         trees[0].add(start, float(ev.cost[0]), float(ev.lambda2[0]), -1, s.new_gid())
         if p.bidirectional:
             trees[1].add(goal, s.goal_cost, s.goal_lam, -1, s.new_gid())
