@@ -228,6 +228,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         resolution=args.resolution,
         limits=TrajectoryLimits(v_max=args.v_max, a_max=args.a_max),
         planner_overrides={} if args.delta is None else {"delta": args.delta},
+        guide=False if getattr(args, "no_guide", False) else None,
     )
     scenario = load_scenario(args.scenario)
     problem = config.build_problem(scenario)
@@ -303,10 +304,20 @@ def _plan_document(args, scenario, problem, config, res) -> dict:
 
 
 def _planner_sampler(problem, config):
-    """The sampler the pipeline's planner used (for the plan file's parameters)."""
+    """The sampler the pipeline's planner used (for the plan file's parameters).
+
+    On a planar scenario with the guide on, a :class:`~baselines.guide.GuidedSampler` around
+    the named sampler (as :func:`~baselines.pipeline.make_planner` builds it).
+    """
+    from baselines.guide import GuidedSampler
+    from baselines.pipeline import guided
     from baselines.sampling import make_sampler
 
-    return make_sampler(config.sampler, problem.space, problem.scenario.gcm)
+    base = make_sampler(config.sampler, problem.space, problem.scenario.gcm)
+    gp = guided(config.planner_guide(), problem.space)
+    if gp is None or gp.fraction == 0:
+        return base
+    return GuidedSampler(base, problem.model, problem.space, gp)
 
 
 def _sampler_params(sampler) -> dict:
@@ -315,6 +326,10 @@ def _sampler_params(sampler) -> dict:
     for key in ("D", "r_in"):
         if hasattr(sampler, key):
             d[key] = getattr(sampler, key)
+    if hasattr(sampler, "base"):  # the planar guide around the named sampler
+        d["base"] = _sampler_params(sampler.base)
+        d["guide"] = sampler.params.to_dict()
+        d["guide"].update(spacing=list(sampler.spacing), lateral=sampler.lateral)
     return d
 
 
@@ -398,6 +413,11 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--delta", type=_delta, default=None, help="step: largest robot motion, m (0.75)"
+    )
+    p.add_argument(
+        "--no-guide",
+        action="store_true",
+        help="planar scenarios: plan without the workspace guide (baselines/guide.py)",
     )
     p.add_argument(
         "--resolution",

@@ -130,3 +130,16 @@ def test_guided_warehouse_plans_within_an_iteration_budget(warehouse):
     assert np.array_equal(r1.path[-1], warehouse.scenario.goal)
     r2 = plan_result(warehouse, 3, time_limit=None, max_iterations=30_000, relabel_samples=True)
     assert np.array_equal(r1.path, r2.path) and r1.stats.iterations == r2.stats.iterations
+
+
+def test_plan_file_names_the_guided_sampler(warehouse):
+    from baselines.cli import _planner_sampler, _sampler_params
+
+    d = _sampler_params(_planner_sampler(warehouse, PipelineConfig()))
+    assert d["name"] == "GuidedSampler" and d["base"]["name"] == "GCMSampler"
+    assert d["guide"]["fraction"] == GuideParams().fraction
+    assert d["guide"]["spacing"] == [0.7, 1.25] and d["guide"]["lateral"] == 0.25
+    off = _sampler_params(_planner_sampler(warehouse, PipelineConfig(guide=False)))
+    assert off == {"name": "GCMSampler", "D": 2.5, "r_in": 0.25}
+    academic = build_problem("academic")
+    assert _sampler_params(_planner_sampler(academic, PipelineConfig()))["name"] == "GCMSampler"
