@@ -312,11 +312,18 @@ def _tangent_basis(p_p: np.ndarray, p_n: np.ndarray) -> tuple[np.ndarray, np.nda
     t = p_n - p_p
     n = math.sqrt(float(t @ t))
     tau = t / n if n > 1e-12 else np.array([0.0, 0.0, 1.0])
-    ref = np.array([0.0, 0.0, 1.0]) if abs(tau[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(tau, ref)
+    ref = (0.0, 0.0, 1.0) if abs(tau[2]) < 0.9 else (1.0, 0.0, 0.0)
+    u = _cross(tau, ref)
     u /= np.linalg.norm(u)
-    v = np.cross(tau, u)
+    v = _cross(tau, u)
     return tau, u, v
+
+
+def _cross(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, the same products and differences without its overhead."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def neb_forces(
@@ -424,29 +431,30 @@ class NEBSmoother:
         self._key = key
         p_p, p_c, p_n = path[k - 1, i, :3], path[k, i, :3], path[k + 1, i, :3]
         dirs, f2, f3 = neb_forces(p_p, p_c, p_n, prm, self._step[k, i])
-        s = len(dirs)
         f1_opts = np.vstack([np.zeros((1, 3)), dirs])  # option 0: F1 = 0
         shrink = 1.0 - np.arange(prm.n_max) / prm.n_max  # F2, F3 scale for n = 0..n_max-1
-        # Candidates: the S F1 directions, then for each of the S+1 F1 outcomes the n_max
-        # Algorithm-1 displacements F1 + shrink_n (F2 + F3).
-        disp = np.concatenate(
-            [dirs, (f1_opts[:, None, :] + shrink[None, :, None] * (f2 + f3)).reshape(-1, 3)]
-        )
-        batch = np.repeat(path[k][None], len(disp), axis=0)
-        batch[:, i, :3] = p_c + disp
+        # Candidates: the S F1 directions first; then, for the F1 outcome they select, the
+        # n_max Algorithm-1 displacements F1 + shrink_n (F2 + F3). Each configuration's cost
+        # is independent of the others in a batch, so evaluating only the outcome's n_max
+        # (not all S + 1 outcomes' speculatively) gives the same costs with fewer model calls.
+        batch = np.repeat(path[k][None], len(dirs), axis=0)
+        batch[:, i, :3] = p_c + dirs
         c = self._cost_valid(batch)
         stats.model_calls += 1
         stats.moves_tried += 1
         c_c = costs[k]
         # F1: the lowest-cost direction if cheaper than p_c.
-        j = int(np.argmin(c[:s]))
+        j = int(np.argmin(c))
         opt, c_f1 = (j + 1, c[j]) if c[j] < c_c else (0, c_c)
         # Algorithm 1 with "and": first n with cost(p_c + F) <= c_c; at n = n_max, F = F1.
-        alg = c[s + opt * prm.n_max : s + (opt + 1) * prm.n_max]
+        alg_disp = f1_opts[opt] + shrink[:, None] * (f2 + f3)
+        batch = np.repeat(path[k][None], prm.n_max, axis=0)
+        batch[:, i, :3] = p_c + alg_disp
+        alg = self._cost_valid(batch)
         ok = np.nonzero(alg <= c_c)[0]
         if len(ok):
             n = int(ok[0])
-            move, c_new = f1_opts[opt] + shrink[n] * (f2 + f3), alg[n]
+            move, c_new = alg_disp[n], alg[n]
         else:
             move, c_new = f1_opts[opt], c_f1
         if not np.any(move):
@@ -456,7 +464,9 @@ class NEBSmoother:
         q_new[i, :3] = p_c + move
         r = prm.resolution
         chunks = [segment_configs(path[k - 1], q_new, r), segment_configs(q_new, path[k + 1], r)]
-        ok, integ = self._segments(chunks)
+        # Both local paths end at waypoints whose costs are known (the discretisation gives
+        # their positions exactly at t = 0 and t = 1): only the configurations between are new.
+        ok, integ = self._segments(chunks, (costs[k - 1], c_new, costs[k + 1]))
         stats.model_calls += 1
         if not bool(np.all(ok)):
             stats.moves_refused_invalid += 1
@@ -481,17 +491,23 @@ class NEBSmoother:
         if prm.step_shrink < 1.0:
             self._step[k, i] = max(prm.min_step, self._step[k, i] * prm.step_shrink)
 
-    def _segments(self, chunks: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def _segments(
+        self, chunks: list[np.ndarray], ends: tuple[float, float, float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Validity and cost integral of local paths given their checked configurations.
 
         Args:
             chunks: per local path, ``(K_j + 1, N, 4)`` configurations including both ends.
+            ends: for two chunks that join three valid waypoints (a move's local paths), the
+                waypoints' costs: then only the configurations between them are evaluated.
 
         Returns:
             ``(valid (J,), integral (J,))``: the integral is the trapezoidal
             ``sum (c_a + c_b) / 2 * |P_b - P_a|`` over consecutive checked configurations, with
             ``P`` the ``3N`` stacked positions (cost x m); ``inf`` when invalid.
         """
+        if ends is not None and self.objective is not None:
+            return self._move_segments(chunks, ends)
         allq = np.concatenate(chunks)
         c = self._cost_valid(allq)
         sizes = np.array([len(ch) for ch in chunks])
@@ -510,6 +526,32 @@ class NEBSmoother:
             integ = np.array(
                 [self.objective.motion_cost(q, ck) for q, ck in zip(chunks, cs, strict=True)]
             )
+        return ok, np.where(ok, integ, np.inf)
+
+    def _move_segments(
+        self, chunks: list[np.ndarray], ends: tuple[float, float, float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_segments` of a move's two local paths ``a -> q -> b`` with known end costs.
+
+        The same costs and the same ``objective.motion_cost`` calls as :meth:`_segments`, with
+        the three waypoints' (finite: valid) costs taken from ``ends`` instead of re-evaluated.
+        """
+        c0, c1 = chunks
+        n0 = len(c0) - 2
+        inner = np.concatenate([c0[1:-1], c1[1:-1]])
+        c = self._cost_valid(inner) if len(inner) else np.zeros(0)
+        ca, cq, cb = ends
+        cs = (
+            np.concatenate([[ca], c[:n0], [cq]]),
+            np.concatenate([[cq], c[n0:], [cb]]),
+        )
+        ok = np.array([bool(np.all(np.isfinite(ck))) for ck in cs])
+        integ = np.array(
+            [
+                self.objective.motion_cost(q, np.where(np.isfinite(ck), ck, 0.0))
+                for q, ck in zip(chunks, cs, strict=True)
+            ]
+        )
         return ok, np.where(ok, integ, np.inf)
 
     # -- public ------------------------------------------------------------------------

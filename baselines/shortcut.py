@@ -131,6 +131,32 @@ def path_segment_costs(checker, objective, path: np.ndarray) -> tuple[np.ndarray
     return np.array(valid), np.array(cost, dtype=float)
 
 
+def _costs_if_valid(checker, objective, path: np.ndarray) -> np.ndarray | None:
+    """``objective.motion_cost`` of every local path of ``path`` if all are valid, else None.
+
+    The costs :func:`path_segment_costs` gives (the same configurations and values, and the
+    same ``motion_cost`` calls), evaluating each joint once (a local path's first configuration
+    is the previous one's last: both are the waypoint's position exactly) and stopping at the
+    first invalid configuration found (:meth:`~baselines.validity.ValidityChecker.costs_if_valid`).
+    """
+    parts = [
+        checker.motion_configs(path[k], path[k + 1], include_start=True)
+        for k in range(len(path) - 1)
+    ]
+    if not parts:
+        return np.zeros(0)
+    unique = np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
+    c = checker.costs_if_valid(unique)
+    if c is None:
+        return None
+    cost = []
+    k = 0
+    for p in parts:
+        cost.append(objective.motion_cost(p, c[k : k + len(p)]))
+        k += len(p) - 1
+    return np.array(cost, dtype=float)
+
+
 class Shortcutter:
     """Random cost-aware shortcuts that never break validity nor raise the cost integral.
 
@@ -263,8 +289,8 @@ class Shortcutter:
         if np.allclose(new, sub, rtol=0.0, atol=1e-12):
             res.refused_cost += 1
             return False
-        valid, cost = path_segment_costs(self.checker, self.objective, new)
-        if not np.all(valid):
+        cost = _costs_if_valid(self.checker, self.objective, new)
+        if cost is None:
             res.refused_invalid += 1
             return False
         lens = _lengths(new)
@@ -281,11 +307,12 @@ class Shortcutter:
     def _try(self, work, seg_cost, seg_len, i: int, j: int, res: ShortcutResult) -> bool:
         """Replace waypoints ``i + 1 .. j - 1`` by the direct local path if allowed."""
         a, b = work[i], work[j]
-        mc = self.checker.check_motion(a, b, include_start=True)
-        if not mc.valid:
+        configs = self.checker.motion_configs(a, b, include_start=True)
+        costs = self.checker.costs_if_valid(configs)
+        if costs is None:
             res.refused_invalid += 1
             return False
-        new_cost = self.objective.motion_cost(mc.configs, mc.costs)
+        new_cost = self.objective.motion_cost(configs, costs)
         new_len = float(_lengths(np.stack([a, b]))[0])
         if not self._accepts(seg_cost, seg_len, i, j, new_cost, new_len, res):
             return False

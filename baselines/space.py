@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 TWO_PI = 2.0 * math.pi
 
@@ -91,9 +92,53 @@ def segment_configs(
     Returns:
         (K + 1, N, 4) with ``include_start``, else (K, N, 4) (``t = 1/K, ..., 1``).
     """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.ndim == 2 and a.shape == b.shape and a.shape[1] == 4:
+        return _segment_configs(a, b, float(resolution), bool(include_start))
     n = n_segments(a, b, resolution)
     t = np.arange(0 if include_start else 1, n + 1) / n
     return interpolate(a, b, t)
+
+
+@njit(cache=True)
+def _segment_configs(a, b, resolution, include_start):
+    """:func:`segment_configs` of two (N, 4) configurations, compiled.
+
+    The same floating-point operations in the same order as :func:`n_segments` and
+    :func:`interpolate` (whose numpy calls it replaces), so the configurations are identical:
+    the squared displacement summed x, y, z left to right, the yaw wrapped with the modulo of
+    Python and numpy, ``t = k / n``, and ``b``'s positions exactly at ``t = 1``.
+    """
+    n_r = a.shape[0]
+    m = 0.0
+    for i in range(n_r):
+        dx = b[i, 0] - a[i, 0]
+        dy = b[i, 1] - a[i, 1]
+        dz = b[i, 2] - a[i, 2]
+        sq = dx * dx + dy * dy + dz * dz
+        if sq > m:
+            m = sq
+    n = max(1, math.ceil(math.sqrt(m) / resolution - 1e-9))
+    k0 = 0 if include_start else 1
+    out = np.empty((n + 1 - k0, n_r, 4))
+    d = np.empty((n_r, 4))
+    for i in range(n_r):
+        for c in range(3):
+            d[i, c] = b[i, c] - a[i, c]
+        d[i, 3] = (b[i, 3] - a[i, 3] + math.pi) % TWO_PI - math.pi
+    for k in range(k0, n + 1):
+        t = k / n
+        row = k - k0
+        for i in range(n_r):
+            if t == 1.0:
+                for c in range(3):
+                    out[row, i, c] = b[i, c]
+            else:
+                for c in range(3):
+                    out[row, i, c] = a[i, c] + t * d[i, c]
+            out[row, i, 3] = (a[i, 3] + t * d[i, 3] + math.pi) % TWO_PI - math.pi
+    return out
 
 
 @dataclass(frozen=True)

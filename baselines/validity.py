@@ -81,6 +81,16 @@ class ValidityChecker:
         self._check_bounds = not (
             mb is not None and np.array_equal(mb.lo, space.lo) and np.array_equal(mb.hi, space.hi)
         )
+        # A GCMModel evaluates validity, cost and lambda2 alone in one call, with the bounds
+        # of both the model and the space (their intersection: inside it exactly when inside
+        # each) tested in the kernel.
+        self._state = getattr(model, "evaluate_state", None)
+        if self._state is not None:
+            lo, hi = np.array(space.lo, dtype=float), np.array(space.hi, dtype=float)
+            if mb is not None:
+                lo = np.maximum(lo, np.asarray(mb.lo, dtype=float))
+                hi = np.minimum(hi, np.asarray(mb.hi, dtype=float))
+            self._box = (np.ascontiguousarray(lo), np.ascontiguousarray(hi))
 
     @property
     def lambda2_min(self) -> float:
@@ -90,6 +100,10 @@ class ValidityChecker:
     def evaluate(self, q: np.ndarray) -> StateEval:
         """Validity, cost and ``lambda2`` of configurations ``(..., N, 4)``."""
         q = np.asarray(q, dtype=float)
+        if self._state is not None:
+            lam, cost, valid = self._state(q, self._box)
+            self.n_evaluations += math.prod(q.shape[:-2])
+            return StateEval(valid=valid, cost=cost, lambda2=lam)
         ev = self.model.evaluate(q)
         self.n_evaluations += math.prod(q.shape[:-2])
         valid = np.asarray(ev.valid, dtype=bool)
@@ -150,6 +164,27 @@ class ValidityChecker:
             first_invalid=int(bad[0]) if bad.size else -1,
         )
 
+    def costs_if_valid(self, configs: np.ndarray) -> np.ndarray | None:
+        """The costs ``(K,)`` of configurations ``(K, N, 4)`` if all are valid, else None.
+
+        The values :meth:`evaluate` gives (each configuration's are independent of the batch),
+        evaluated coarse to fine (every 2^m-th configuration first) in chunks that stop at the
+        first invalid one found: a long invalid local path costs a few configurations only.
+        """
+        n = len(configs)
+        order = _coarse_to_fine(n)
+        cost = np.empty(n)
+        done, size = 0, 8
+        while done < n:
+            idx = order[done : done + size]
+            ev = self.evaluate(configs[idx])
+            if not bool(np.all(ev.valid)):
+                return None
+            cost[idx] = ev.cost
+            done += len(idx)
+            size = min(2 * size, 64) if done >= 16 else size
+        return cost
+
     def check_motions(self, a: np.ndarray, bs: np.ndarray) -> list[MotionCheck]:
         """Check several local paths ``a -> bs[j]`` (bs: (J, N, 4)) in one batched model call."""
         parts = [self.motion_configs(a, b) for b in bs]
@@ -189,3 +224,26 @@ class ValidityChecker:
         ev = self.evaluate(np.concatenate(parts, axis=0))
         bad = np.flatnonzero(~ev.valid)
         return (True, -1) if bad.size == 0 else (False, int(seg[bad[0]]))
+
+
+_ORDERS: dict[int, np.ndarray] = {}
+
+
+def _coarse_to_fine(n: int) -> np.ndarray:
+    """A permutation of ``range(n)``: every 2^m-th index (largest power first), then finer."""
+    out = _ORDERS.get(n)
+    if out is None:
+        order, seen = [], np.zeros(n, dtype=bool)
+        step = 1
+        while 2 * step <= n:
+            step *= 2
+        while step >= 1:
+            for j in range(step - 1, n, step):
+                if not seen[j]:
+                    seen[j] = True
+                    order.append(j)
+            step //= 2
+        out = np.array(order, dtype=np.intp)
+        if len(_ORDERS) < 4096:
+            _ORDERS[n] = out
+    return out

@@ -457,6 +457,34 @@ def _spectrum(L, ok, prm, want_vec, lam, cost, valid, vec):
 _JACOBI_MAX_N = 12
 
 
+@njit(cache=True)
+def _state(P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, lam, cost, valid):
+    """lambda2, cost and validity of configurations P (B, N, 3 or 4; x, y, z read) in one call.
+
+    :func:`_weights` then :func:`_spectrum` without the Fiedler vector (the Jacobi iteration on
+    L does not depend on it), as :meth:`GCMModel.evaluate` computes them. Returns False, having
+    computed nothing, when a position is not finite.
+    """
+    n_b, n = P.shape[0], P.shape[1]
+    for b in range(n_b):
+        for i in range(n):
+            for c in range(3):
+                if not math.isfinite(P[b, i, c]):
+                    return False
+    A = np.empty((n_b, n, n))
+    L = np.empty((n_b, n, n))
+    alpha = np.empty((n_b, n))
+    ok = np.empty(n_b, dtype=np.bool_)
+    inb = np.empty(n_b, dtype=np.bool_)
+    none = np.empty((0, 0, 0))
+    _weights(
+        P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, A, L, alpha, ok, inb, False,
+        none, none, none, none, none,
+    )  # fmt: skip
+    _spectrum(L, ok, prm, False, lam, cost, valid, np.empty((n_b, 0)))
+    return True
+
+
 # ----------------------------------------------------------------------------- model
 
 
@@ -583,6 +611,39 @@ class GCMModel:
         if weights is not None:
             out.weights = {k: v.reshape(batch + v.shape[1:]) for k, v in weights.items()}
         return out
+
+    def evaluate_state(
+        self, q: np.ndarray, box: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(lambda2, cost, valid)`` (...,) of configurations (..., N, 3 or 4), nothing else.
+
+        The values :meth:`evaluate` gives (the same kernels, without the Fiedler vector and the
+        adjacency; the eigenvalue iteration does not depend on the vector), for the planner's
+        validity checker. ``box``: the ``(lo, hi)`` bounds that validity requires instead of
+        the model's (the checker passes the intersection of its space's and the model's).
+        """
+        q = np.asarray(q, dtype=float)
+        if (
+            q.ndim < 2
+            or q.shape[-1] != 4
+            or not 2 <= q.shape[-2] <= _JACOBI_MAX_N
+            or not q.flags.c_contiguous
+        ):
+            p, batch = self._positions(q)
+            ev = self.evaluate(q)
+            valid = ev.valid
+            if box is not None:
+                inside = np.all((p >= box[0]) & (p <= box[1]), axis=(-1, -2))
+                valid = valid & inside.reshape(batch)
+            return ev.lambda2, ev.cost, valid
+        batch = q.shape[:-2]
+        p = q.reshape((-1,) + q.shape[-2:])  # (B, N, 4): the kernels read x, y, z only
+        lo, hi = self._box if box is None else box
+        lam, cost = np.empty(len(p)), np.empty(len(p))
+        valid = np.empty(len(p), dtype=np.bool_)
+        if not _state(p, self._prm, *self._packed, lo, hi, lam, cost, valid):
+            raise ValueError("configurations contain NaN or infinite positions")
+        return lam.reshape(batch), cost.reshape(batch), valid.reshape(batch)
 
     def lambda2(self, q: np.ndarray) -> np.ndarray:
         """lambda2 (...,) of configurations (..., N, 3 or 4)."""
