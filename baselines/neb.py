@@ -274,6 +274,12 @@ class _CheckerModel:
         ev = self.checker.evaluate(q)
         return ev.cost, ev.valid
 
+    def cost_and_validity_moved(
+        self, q: np.ndarray, robot: int, positions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        ev = self.checker.evaluate_moved(q, robot, positions)
+        return ev.cost, ev.valid
+
     def cost(self, q: np.ndarray) -> np.ndarray:
         return self.checker.evaluate(q).cost
 
@@ -418,6 +424,16 @@ class NEBSmoother:
             ok = np.asarray(self.model.is_valid(q), dtype=bool)
         return np.where(ok, c, np.inf)
 
+    def _cost_valid_moved(self, q: np.ndarray, robot: int, positions: np.ndarray) -> np.ndarray:
+        """:meth:`_cost_valid` of ``q`` (N, 4) with robot ``robot`` at each of ``positions``."""
+        moved = getattr(self.model, "cost_and_validity_moved", None)
+        if moved is None:
+            batch = np.repeat(q[None], len(positions), axis=0)
+            batch[:, robot, :3] = positions
+            return self._cost_valid(batch)
+        c, ok = moved(q, robot, positions)
+        return np.where(np.asarray(ok, dtype=bool), np.asarray(c, dtype=float), np.inf)
+
     # -- one move ----------------------------------------------------------------------
 
     def _move(self, path: np.ndarray, costs: np.ndarray, i: int, k: int, stats: NEBResult) -> None:
@@ -437,9 +453,7 @@ class NEBSmoother:
         # n_max Algorithm-1 displacements F1 + shrink_n (F2 + F3). Each configuration's cost
         # is independent of the others in a batch, so evaluating only the outcome's n_max
         # (not all S + 1 outcomes' speculatively) gives the same costs with fewer model calls.
-        batch = np.repeat(path[k][None], len(dirs), axis=0)
-        batch[:, i, :3] = p_c + dirs
-        c = self._cost_valid(batch)
+        c = self._cost_valid_moved(path[k], i, p_c + dirs)
         stats.model_calls += 1
         stats.moves_tried += 1
         c_c = costs[k]
@@ -448,9 +462,7 @@ class NEBSmoother:
         opt, c_f1 = (j + 1, c[j]) if c[j] < c_c else (0, c_c)
         # Algorithm 1 with "and": first n with cost(p_c + F) <= c_c; at n = n_max, F = F1.
         alg_disp = f1_opts[opt] + shrink[:, None] * (f2 + f3)
-        batch = np.repeat(path[k][None], prm.n_max, axis=0)
-        batch[:, i, :3] = p_c + alg_disp
-        alg = self._cost_valid(batch)
+        alg = self._cost_valid_moved(path[k], i, p_c + alg_disp)
         ok = np.nonzero(alg <= c_c)[0]
         if len(ok):
             n = int(ok[0])

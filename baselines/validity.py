@@ -111,6 +111,18 @@ class ValidityChecker:
             valid = valid & self.space.contains(q)
         return StateEval(valid=valid, cost=np.asarray(ev.cost), lambda2=np.asarray(ev.lambda2))
 
+    def evaluate_moved(self, q: np.ndarray, robot: int, positions: np.ndarray) -> StateEval:
+        """:meth:`evaluate` of ``q`` (N, 4) with robot ``robot`` moved to each ``positions``
+        (B, 3) (its yaw kept): the same values, computed faster by a GCMModel."""
+        moved = getattr(self.model, "evaluate_state_moved", None)
+        if self._state is None or moved is None:
+            batch = np.repeat(np.asarray(q, dtype=float)[None], len(positions), axis=0)
+            batch[:, robot, :3] = positions
+            return self.evaluate(batch)
+        lam, cost, valid = moved(q, robot, positions, self._box)
+        self.n_evaluations += len(valid)
+        return StateEval(valid=valid, cost=cost, lambda2=lam)
+
     def is_valid(self, q: np.ndarray) -> bool:
         """Whether one configuration (N, 4) is valid."""
         return bool(self.evaluate(np.asarray(q, dtype=float)[None]).valid[0])

@@ -485,6 +485,130 @@ def _state(P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, lam, cost, valid)
     return True
 
 
+@njit(cache=True)
+def _state_moved(base, m, X, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, lam, cost, valid):
+    """:func:`_state` of the configurations ``base`` (N, 3 or 4) with robot ``m`` at ``X[b]``.
+
+    The batch the NEB smoother's candidates form: only robot ``m`` differs between them, so the
+    terms that do not involve it (pair weights, link clearances, obstacle factors and bounds of
+    the other robots) are computed once, by the same functions on the same positions, and every
+    product and sum is formed in :func:`_weights`'s order: the values are :func:`_state`'s.
+    Returns False, having computed nothing, when a position is not finite.
+    """
+    n, n_b, n_k = base.shape[0], X.shape[0], kind.shape[0]
+    for i in range(n):
+        for c in range(3):
+            if not math.isfinite(base[i, c]):
+                return False
+    for b in range(n_b):
+        for c in range(3):
+            if not math.isfinite(X[b, c]):
+                return False
+    p = np.empty((n, 3))
+    for i in range(n):
+        for c in range(3):
+            p[i, c] = base[i, c]
+    unit_ = np.ones((n, n))
+    ga_ = np.zeros((n, n))
+    be_ = np.zeros((n, n))
+    gb_ = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            if i == m or j == m:
+                continue
+            _, ga, be, _, _, _, rxy, rz = _pair_terms(
+                prm, p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+            )
+            unit_[i, j] = 1.0 - (1.0 - rxy) * (1.0 - rz)
+            ga_[i, j] = ga
+            be_[i, j] = be
+            d_o = _link_clearance(kind, center, ext, rot, lo, hi, prm[DO_MAX], p[i], p[j])[0]
+            gb_[i, j] = _rise(d_o, prm[DO_MIN], prm[DO_MAX], prm[K_GB])
+    near = np.zeros((n, n_k), dtype=np.bool_)
+    ae_ = np.ones((n, n_k))
+    rest_in = True
+    for i in range(n):
+        if i == m:
+            continue
+        for k in range(n_k):
+            if _point_gap(lo[k], hi[k], p[i]) < prm[DMM]:
+                d, _, _, _ = point_closest(
+                    kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
+                )
+                near[i, k] = True
+                ae_[i, k] = _rise(d, prm[DM], prm[DMM], 1.0)
+        for c in range(3):
+            if p[i, c] < b_lo[c] or p[i, c] > b_hi[c]:
+                rest_in = False
+    alpha = np.empty(n)
+    L = np.empty((n, n))
+    work = np.empty((n, n))
+    novec = np.empty(0)
+    for b in range(n_b):
+        for c in range(3):
+            p[m, c] = X[b, c]
+        for i in range(n):
+            alpha[i] = prm[K_AR] * prm[K_AE]
+        for i in range(n):
+            for j in range(i + 1, n):
+                if i == m or j == m:
+                    _, ga, be, _, _, _, rxy, rz = _pair_terms(
+                        prm, p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+                    )
+                    unit = 1.0 - (1.0 - rxy) * (1.0 - rz)
+                    ga_[i, j] = ga
+                    be_[i, j] = be
+                else:
+                    unit = unit_[i, j]
+                alpha[i] *= unit
+                alpha[j] *= unit
+        for i in range(n):
+            for k in range(n_k):
+                if i == m:
+                    if _point_gap(lo[k], hi[k], p[i]) < prm[DMM]:
+                        d, _, _, _ = point_closest(
+                            kind[k], center[k], ext[k], rot[k, 0], rot[k, 1],
+                            p[i, 0], p[i, 1], p[i, 2],
+                        )  # fmt: skip
+                        alpha[i] *= _rise(d, prm[DM], prm[DMM], 1.0)
+                elif near[i, k]:
+                    alpha[i] *= ae_[i, k]
+        ok = rest_in
+        for i in range(n):
+            L[i, i] = 0.0
+            if alpha[i] <= 0.0:
+                ok = False
+        for c in range(3):
+            if p[m, c] < b_lo[c] or p[m, c] > b_hi[c]:
+                ok = False
+        for i in range(n):
+            for j in range(i + 1, n):
+                w = alpha[i] * alpha[j] * ga_[i, j] * be_[i, j]
+                if w != 0.0:
+                    if i == m or j == m:
+                        d_o = _link_clearance(
+                            kind, center, ext, rot, lo, hi, prm[DO_MAX], p[i], p[j]
+                        )[0]
+                        gb = _rise(d_o, prm[DO_MIN], prm[DO_MAX], prm[K_GB])
+                    else:
+                        gb = gb_[i, j]
+                    w *= gb
+                L[i, j] = L[j, i] = -w
+                L[i, i] += w
+                L[j, j] += w
+        for i in range(n):
+            for j in range(n):
+                work[i, j] = L[i, j]
+        x = _jacobi_fiedler(work, False, novec)
+        x = 0.0 if x < _LAMBDA2_ZERO else x
+        lam[b] = x
+        cost[b] = (
+            prm[C_MAX] if x < prm[L2_MIN] else prm[C_MAX] * math.exp(prm[XI] * (prm[L2_MIN] - x))
+        )
+        valid[b] = ok and x >= prm[L2_MIN]
+    return True
+
+
 # ----------------------------------------------------------------------------- model
 
 
@@ -644,6 +768,31 @@ class GCMModel:
         if not _state(p, self._prm, *self._packed, lo, hi, lam, cost, valid):
             raise ValueError("configurations contain NaN or infinite positions")
         return lam.reshape(batch), cost.reshape(batch), valid.reshape(batch)
+
+    def evaluate_state_moved(
+        self,
+        q: np.ndarray,
+        robot: int,
+        positions: np.ndarray,
+        box: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate_state` of ``q`` (N, 4) with robot ``robot`` moved to each of
+        ``positions`` (B, 3): the same values, computing the other robots' terms once."""
+        q = np.asarray(q, dtype=float)
+        x = np.ascontiguousarray(positions, dtype=float)
+        n = q.shape[0] if q.ndim == 2 else 0
+        if q.ndim != 2 or q.shape[1] != 4 or not 2 <= n <= _JACOBI_MAX_N or x.ndim != 2:
+            batch = np.repeat(q[None], len(x), axis=0)
+            batch[:, robot, :3] = x
+            return self.evaluate_state(batch, box)
+        if not 0 <= robot < n or x.shape[1] != 3:
+            raise ValueError(f"robot {robot} / positions {x.shape} do not fit {q.shape}")
+        lo, hi = self._box if box is None else box
+        lam, cost = np.empty(len(x)), np.empty(len(x))
+        valid = np.empty(len(x), dtype=np.bool_)
+        if not _state_moved(q, int(robot), x, self._prm, *self._packed, lo, hi, lam, cost, valid):
+            raise ValueError("configurations contain NaN or infinite positions")
+        return lam, cost, valid
 
     def lambda2(self, q: np.ndarray) -> np.ndarray:
         """lambda2 (...,) of configurations (..., N, 3 or 4)."""
