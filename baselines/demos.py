@@ -223,11 +223,14 @@ def _manifest(env_id, env_kwargs, seed, episodes, expert: ExpertConfig, keep_fai
 
 
 def dataset_root(root: str | os.PathLike | None) -> Path:
-    """Minari's root: ``root``, else ``MINARI_DATASETS_PATH``, else Minari's default."""
+    """Minari's root: ``root``, else ``MINARI_DATASETS_PATH``, else Minari's default.
+
+    Absolute: Minari joins a relative root onto its own data folder when it writes.
+    """
     if root is not None:
-        return Path(root)
+        return Path(root).absolute()
     if os.environ.get("MINARI_DATASETS_PATH"):
-        return Path(os.environ["MINARI_DATASETS_PATH"])
+        return Path(os.environ["MINARI_DATASETS_PATH"]).absolute()
     return Path.home() / ".minari" / "datasets"
 
 
@@ -312,7 +315,13 @@ def make_demos(
             done[k] = EpisodeRecord.load(f)
     resumed = len(done)
     todo = [k for k in range(episodes) if k not in done]
-    tasks = [(env_id, env_kwargs, seed + k, expert) for k in todo]
+    reference = None
+    if expert.reference == "shared" and todo:  # plan it once here, not once per worker
+        env = gym.make(env_id, **env_kwargs)
+        env.reset(seed=int(seed))
+        reference = ExpertPolicy(expert).shared_reference(env)
+        env.close()
+    tasks = [(env_id, env_kwargs, seed + k, expert, reference) for k in todo]
     interrupted = False
     try:
         for i, result in run_tasks(record_task, tasks, workers=workers, ray=ray):

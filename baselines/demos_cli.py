@@ -72,6 +72,14 @@ def add_demos_command(sub: Any) -> None:
         help="planner iteration budget of each plan (default: the expert's)",
     )
     p.add_argument("--neb-iters", type=int, default=None, help="NEB sweeps (default: expert's)")
+    p.add_argument(
+        "--expert",
+        type=parse_env_kwarg,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an ExpertConfig setting (repeatable), e.g. reference=shared clock=progress",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_demos)
 
@@ -80,7 +88,7 @@ def cmd_demos(args: argparse.Namespace) -> int:
     from baselines.demos import _progress_printer, make_demos
     from baselines.expert import ExpertConfig
 
-    expert = ExpertConfig()
+    expert = ExpertConfig().with_overrides(dict(args.expert))
     changes = {}
     if args.max_iterations is not None:
         changes["max_iterations"] = args.max_iterations

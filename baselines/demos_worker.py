@@ -10,15 +10,21 @@ loading a few seconds of compiled code.
 from __future__ import annotations
 
 from baselines.demos import EpisodeRecord, record_episode
-from baselines.expert import ExpertConfig
+from baselines.expert import ExpertConfig, install_reference
 from baselines.pipeline import PipelineConfig
 
 __all__ = ["record_task"]
 
 
 def record_task(task: tuple) -> EpisodeRecord:
-    """One episode: ``task = (env_id, env_kwargs, seed, expert_config)``."""
-    env_id, env_kwargs, seed, expert = task
+    """One episode: ``task = (env_id, env_kwargs, seed, expert_config[, reference])``.
+
+    ``reference``: ``(key, trajectory)`` of :meth:`ExpertPolicy.shared_reference`, planned once
+    by the caller for ``reference="shared"`` (a worker whose scenario differs plans its own).
+    """
+    env_id, env_kwargs, seed, expert = task[:4]
+    if len(task) > 4 and task[4] is not None:
+        install_reference(*task[4])
     return record_episode(env_id, seed, env_kwargs=env_kwargs, expert=expert)
 
 
@@ -28,7 +34,7 @@ def _warm_up() -> None:
             time_limit=None, max_iterations=2_000, neb_iters=1, shortcut_iters=5
         )
     )
-    record_episode("gcm_env/Open-v0", 0, env_kwargs={"max_episode_steps": 5}, expert=tiny)
+    record_episode("gcm_env/Open-v1", 0, env_kwargs={"max_episode_steps": 5}, expert=tiny)
 
 
 _warm_up()

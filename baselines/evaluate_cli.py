@@ -73,6 +73,14 @@ def add_evaluate_command(sub: Any) -> None:
         help="argument of gymnasium.make (repeatable; value read as YAML)",
     )
     p.add_argument("--seeds", type=parse_seeds, required=True, metavar="A-B", help="episode seeds")
+    p.add_argument(
+        "--expert",
+        type=parse_env_kwarg,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="POLICY expert: an ExpertConfig setting (repeatable), e.g. reference=shared",
+    )
     p.add_argument("--json", default=None, metavar="OUT", help="write rows and summary here")
     p.add_argument("--video", default=None, metavar="OUT.mp4", help="render the first episode")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -126,15 +134,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if path is not None:
             check_writable(path, make_folders=True)
     env_kwargs = dict(args.env_kwarg)
+    policy: Any = args.policy
+    if args.expert:
+        if args.policy != "expert":
+            raise ValueError(f"--expert sets the planner expert's settings, not {args.policy!r}'s")
+        from baselines.expert import ExpertConfig, ExpertPolicy
+
+        policy = ExpertPolicy(ExpertConfig().with_overrides(dict(args.expert)))
+        policy.name = "expert " + " ".join(f"{k}={v}" for k, v in args.expert)
     update, close = _progress(len(args.seeds), args.quiet)
     try:
-        result = evaluate(args.policy, args.env, args.seeds, env_kwargs, on_episode=update)
+        result = evaluate(policy, args.env, args.seeds, env_kwargs, on_episode=update)
     finally:
         close()
     s = result["summary"]
     lo, hi = s["success_ci95"]
     print(
-        f"{args.policy} on {args.env}: success {s['success_rate']:.0%} "
+        f"{result['policy']} on {args.env}: success {s['success_rate']:.0%} "
         f"(95% CI {lo:.0%}-{hi:.0%}), violations {s['violation_rate']:.0%} "
         f"{s['violations_by_cause']}, lambda2 mean {s['mean_lambda2']:.3f} "
         f"min {s['min_lambda2']:.3f}, steps {s['mean_steps']:.0f}, "

@@ -26,17 +26,34 @@ still and tries again with a new seed and the ``fallback_overrides`` of the plan
 transition test with a larger budget), at most ``max_plans`` plans an episode; after the
 trajectory's end it servoes each robot onto its goal position.
 
+Two options make the demonstrations consistent across episodes, which behaviour cloning needs
+(an expert that plans each episode anew takes a different path and timing from nearly the same
+start, so a clone averages them):
+
+* ``reference="shared"``: plan once per scenario from the scenario's own start (planner seed
+  ``reference_seed``), and track that one trajectory in every episode from wherever the fleet
+  starts (the feedback pulls it on); replanning from the state happens only when the tracking
+  error still exceeds ``replan_error``.
+* ``clock="progress"``: the reference time is not a clock but the fleet's progress along the
+  trajectory, the time of the nearest reference configuration (searched from the last one
+  forward), so the action is a function of the state alone. A fleet that lags is not pulled
+  along the path, only onto it, and ``act(obs, replan=False)`` gives the expert's action for
+  any state a learner visits (DAgger's labels) without replanning.
+
 Every random choice comes from the seed given to :meth:`ExpertPolicy.reset` (plan ``k`` of an
-episode uses ``SeedSequence([seed, k])``), and the planner runs on iteration budgets by default,
-so the same seed gives the same episode on any machine.
+episode uses ``SeedSequence([seed, k])``; a shared reference ``SeedSequence([reference_seed])``),
+and the planner runs on iteration budgets by default, so the same seed gives the same episode on
+any machine.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+import pickle
 import time
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -45,7 +62,17 @@ from baselines.pipeline import PipelineConfig, build_problem, run_pipeline
 from baselines.space import wrap_angle
 from baselines.trajectory import Trajectory, TrajectoryLimits
 
-__all__ = ["ExpertConfig", "ExpertPolicy", "env_limits"]
+__all__ = ["ExpertConfig", "ExpertPolicy", "env_limits", "install_reference"]
+
+# The shared references of this process (reference="shared"), by scenario and settings.
+_SHARED: dict[str, Trajectory | None] = {}
+
+
+def install_reference(key: str, trajectory: Trajectory | None) -> None:
+    """Give this process the shared reference ``key`` (of :meth:`ExpertPolicy.shared_reference`)."""
+    while len(_SHARED) >= 8:  # a few scenarios at a time (RandomForest draws a map per episode)
+        _SHARED.pop(next(iter(_SHARED)))
+    _SHARED[key] = trajectory
 
 
 @dataclass(frozen=True)
@@ -69,6 +96,13 @@ class ExpertConfig:
         max_plans: plans per episode at most (the first included).
         hold_speed: speed cap of the final servo onto the goal, m/s.
         lookahead: differential drive: distance of the tracked point ahead of the axle, m.
+        reference: ``"episode"`` (plan from the fleet's state at every reset) or ``"shared"``
+            (one plan per scenario from its start, reused by every episode; see the module).
+        reference_seed: planner seed of the shared reference.
+        clock: ``"time"`` (the reference advances by ``dt`` per step) or ``"progress"`` (the
+            reference time is the fleet's progress along the trajectory; see the module).
+        progress_window: ``clock="progress"``: how far ahead of the last reference time the
+            nearest configuration is searched, s.
     """
 
     pipeline: PipelineConfig = field(
@@ -87,11 +121,20 @@ class ExpertConfig:
     max_plans: int = 4
     hold_speed: float = 0.3
     lookahead: float = 0.1
+    reference: str = "episode"
+    reference_seed: int = 0
+    clock: str = "time"
+    progress_window: float = 2.0
 
     def __post_init__(self) -> None:
+        if self.reference not in ("episode", "shared"):
+            raise ValueError(f"reference = {self.reference!r} must be 'episode' or 'shared'")
+        if self.clock not in ("time", "progress"):
+            raise ValueError(f"clock = {self.clock!r} must be 'time' or 'progress'")
         if not 0 < self.limit_fraction <= 1:
             raise ValueError(f"limit_fraction = {self.limit_fraction!r} must be in (0, 1]")
-        for name in ("k_p", "k_yaw", "k_x", "k_y", "replan_error", "hold_speed", "lookahead"):
+        names = ("k_p", "k_yaw", "k_x", "k_y", "replan_error", "hold_speed", "lookahead")
+        for name in (*names, "progress_window"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ExpertConfig.{name} = {v!r} must be finite and > 0")
@@ -102,6 +145,48 @@ class ExpertConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ExpertConfig:
+        """The config of a :meth:`to_dict` (a dataset's metadata): its scalar settings, its
+        pipeline's scalar settings and its fallback overrides (nested settings, such as the
+        pipeline's NEB or guide parameters, keep their defaults)."""
+        base = cls()
+        top = {k: v for k, v in d.items() if k != "pipeline" and _is_scalar(v)}
+        pipe = {k: v for k, v in dict(d.get("pipeline", {})).items() if _is_scalar(v)}
+        known = {f.name for f in fields(base.pipeline)}
+        out = base.with_overrides(top)
+        pipeline = replace(out.pipeline, **{k: v for k, v in pipe.items() if k in known})
+        fallback = dict(d.get("fallback_overrides", base.fallback_overrides))
+        return replace(out, pipeline=pipeline, fallback_overrides=fallback)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> ExpertConfig:
+        """A copy with top-level scalar fields replaced (``gcm demos --expert KEY=VALUE``).
+
+        Raises ``ValueError`` naming the key for an unknown or non-scalar field or a value of
+        the wrong type (ints are accepted for float fields).
+        """
+        scalars = {
+            f.name: type(getattr(self, f.name))
+            for f in fields(self)
+            if isinstance(getattr(self, f.name), bool | int | float | str)
+        }
+        changes: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if key not in scalars:
+                raise ValueError(f"expert setting {key!r}: not one of {sorted(scalars)}")
+            kind = scalars[key]
+            ok = isinstance(value, kind) and not (kind is not bool and isinstance(value, bool))
+            if kind is float and isinstance(value, int) and not isinstance(value, bool):
+                value, ok = float(value), True
+            if not ok:
+                raise ValueError(f"expert setting {key}={value!r}: expected a {kind.__name__}")
+            changes[key] = value
+        return replace(self, **changes)
+
+
+def _is_scalar(v: Any) -> bool:
+    return v is None or isinstance(v, bool | int | float | str)
 
 
 def env_limits(dynamics: Any, fraction: float = 1.0) -> TrajectoryLimits:
@@ -157,7 +242,57 @@ class ExpertPolicy:
         self.plan_stats = []
         self.trajectory = None
         self._t = 0.0
-        self._plan()
+        if self.config.reference == "shared":
+            self._use_shared()
+        if self.trajectory is None:
+            self._plan()
+
+    def _use_shared(self) -> None:
+        """Track the scenario's shared reference (planned once per process, from its start)."""
+        key, traj = self.shared_reference(self._sim)
+        self._set_trajectory(traj)
+
+    def shared_reference(self, env: Any) -> tuple[str, Trajectory | None]:
+        """``(key, trajectory)``: the shared reference of the scenario ``env`` is reset into.
+
+        Planned once per process and settings (``None`` when that plan failed); ``key`` names
+        the scenario's content and the settings, so :func:`install_reference` can hand the
+        reference to another process (the workers of ``gcm demos``).
+        """
+        sim = getattr(getattr(env, "unwrapped", env), "sim", env)
+        self._sim = sim
+        limits = env_limits(sim.dynamics, self.config.limit_fraction)
+        cfg = replace(self.config.pipeline, limits=limits)
+        scenario = pickle.dumps(sim.scenario, protocol=4)
+        text = repr((cfg, self.config.reference_seed)).encode()
+        key = hashlib.sha256(scenario + text).hexdigest()
+        if key not in _SHARED:
+            t0 = time.perf_counter()
+            seed = np.random.SeedSequence([self.config.reference_seed])
+            start = sim.scenario.start.copy()
+            result = run_pipeline(self._get_problem(), cfg, start=start, seed=seed)
+            install_reference(key, result.trajectory if result.solved else None)
+            self.plan_stats.append(
+                {"solved": result.solved, "failure": result.failure, "shared": True}
+            )
+            self.planning_s += time.perf_counter() - t0
+        return key, _SHARED[key]
+
+    def _set_trajectory(self, traj: Trajectory | None) -> None:
+        """Track ``traj`` from its start (and grid it for the progress clock)."""
+        self.trajectory = traj
+        self._t = 0.0
+        if traj is not None and self.config.clock == "progress":
+            step = 0.25 * self._dt
+            self._grid_t = np.arange(0.0, traj.duration + step, step)
+            self._grid_p = traj.at(self._grid_t)[..., :3]
+
+    def _progress(self, q: np.ndarray) -> float:
+        """The time of the reference configuration nearest ``q``, from the last one forward."""
+        lo = np.searchsorted(self._grid_t, self._t - self._dt)
+        hi = np.searchsorted(self._grid_t, self._t + self.config.progress_window) + 1
+        d = np.sum((self._grid_p[lo:hi] - q[None, :, :3]) ** 2, axis=(1, 2))
+        return float(self._grid_t[lo + int(np.argmin(d))])
 
     def _get_problem(self):
         scenario = self._sim.scenario
@@ -188,34 +323,41 @@ class ExpertPolicy:
         self.plan_stats.append({"solved": result.solved, "failure": result.failure, **result.stats})
         traj = result.trajectory if result.solved else None
         self._failed_plans += traj is None
-        self.trajectory = traj
-        self._t = 0.0
+        self._set_trajectory(traj)
         self.planning_s += time.perf_counter() - t0
 
     # ------------------------------------------------------------------ control
 
-    def act(self, obs: Any = None) -> np.ndarray:
-        """The action for the current step (flat, ``(N * action_dim,)``, float32 in [-1, 1])."""
+    def act(self, obs: Any = None, replan: bool = True) -> np.ndarray:
+        """The action for the current step (flat, ``(N * action_dim,)``, float32 in [-1, 1]).
+
+        ``replan=False`` never plans (the label of a state a learner visits, for DAgger): past
+        ``replan_error`` the tracker still steers the fleet back onto the trajectory.
+        """
         sim = self._sim
         if sim is None:
             raise RuntimeError("call ExpertPolicy.reset(env, seed) after env.reset()")
         q = sim.state.q
+        progress = self.config.clock == "progress"
+        can_plan = replan and self.plans < self.config.max_plans
         if self.trajectory is not None:
+            if progress:
+                self._t = self._progress(q)
             p_ref = self.trajectory.at(self._t)
             err = np.linalg.norm(p_ref[:, :3] - q[:, :3], axis=-1).max()
-            if err > self.config.replan_error and self.plans < self.config.max_plans:
+            if err > self.config.replan_error and can_plan:
                 self._plan()
-        elif self.plans < self.config.max_plans:
+        elif can_plan:
             self._plan()
         if self.trajectory is None:  # no plan: hold still
             cmd = np.zeros((sim.n_robots, sim.action_dim))
-            self._t += self._dt
+            rate = 1.0
         elif self._diff_drive:
             cmd, rate = self._unicycle()
-            self._t += rate * self._dt
         else:
-            cmd = self._holonomic()
-            self._t += self._dt
+            cmd, rate = self._holonomic(), 1.0
+        if not progress:
+            self._t += rate * self._dt
         return np.clip(cmd, -1.0, 1.0).astype(np.float32).reshape(-1)
 
     def _reference(self) -> tuple[np.ndarray, np.ndarray, bool]:

@@ -176,3 +176,19 @@ def test_cli_writes_a_loadable_dataset(tmp_path, monkeypatch, capsys):
     assert ds.total_episodes == 1
     spec = json.loads((tmp_path / "gcm/one-v0/data/metadata.json").read_text())["env_spec"]
     assert gym.envs.registration.EnvSpec.from_json(spec).id == ENV
+
+
+def test_a_shared_reference_dataset_is_the_same_for_1_and_2_workers(tmp_path, monkeypatch):
+    shared = EXPERT.with_overrides(
+        {"reference": "shared", "clock": "progress", "replan_error": 0.5}
+    )
+    one = make_demos("gcm_env/Open-v1", episodes=3, dataset_id="gcm/shared-v0", root=tmp_path / "one",
+                     env_kwargs=KW, expert=shared, workers=1)  # fmt: skip
+    monkeypatch.chdir(tmp_path)  # a relative root (Minari once doubled it)
+    two = make_demos("gcm_env/Open-v1", episodes=3, dataset_id="gcm/shared-v0", root="two",
+                     env_kwargs=KW, expert=shared, workers=2)  # fmt: skip
+    assert one.kept == two.kept == 3
+    assert two.path == tmp_path / "two" / "gcm/shared-v0"
+    assert dataset_digest(one.path) == dataset_digest(two.path)
+    meta = json.loads((two.path / "data" / "metadata.json").read_text())["gcm_env"]
+    assert ExpertConfig.from_dict(meta["expert"]).to_dict() == shared.to_dict()

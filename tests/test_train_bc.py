@@ -146,3 +146,25 @@ def test_two_seeds_in_parallel(dataset, tmp_path):
     runs = json.loads((tmp_path / "multi" / "seeds.json").read_text())["runs"]
     assert [r["seed"] for r in runs] == [3, 4]
     assert (tmp_path / "multi" / "seed_3" / "policy.pt").is_file()
+
+
+@pytest.mark.parametrize("view", [pytest.param("central", marks=pytest.mark.slow), "per_robot"])
+def test_dagger_adds_the_clones_states_labelled_by_the_expert(dataset, tmp_path, view):
+    sys.path.insert(0, str(ROOT))
+    from train.bc import Args, train_one
+
+    args = Args(
+        dataset=str(dataset), view=view, epochs=1, batch_size=32, hidden=(16, 16),
+        eval_episodes=1, eval_env_kwargs="{max_episode_steps: 12}", out=str(tmp_path / view),
+        dagger_rounds=2, dagger_episodes=1, dagger_epochs=1,
+    )  # fmt: skip
+    summary = train_one(args)
+    rounds = summary["dagger"]
+    assert [r["round"] for r in rounds] == [1, 2] and summary["epochs"] == 3
+    n_robots = np.load(dataset / "per_robot.npz")["actions"].shape[1]
+    per_row = 1 if view == "central" else n_robots  # per_robot: one row per robot and step
+    base = rounds[0]["samples"] - per_row * rounds[0]["clone_steps"]
+    assert 0 < base and 1 <= rounds[0]["clone_steps"] <= 12
+    assert rounds[1]["samples"] == rounds[0]["samples"] + per_row * rounds[1]["clone_steps"]
+    curve = json.loads((tmp_path / view / "curve.json").read_text())
+    assert [p["epoch"] for p in curve] == [1, 2, 3] and curve[-1]["samples"] == summary["samples"]

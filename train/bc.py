@@ -13,10 +13,20 @@ Two views of the same episodes:
     python train/bc.py --dataset data/gcm/academic-v1 --view central --out runs/bc_academic
     gcm evaluate runs/bc_academic --env gcm_env/Academic-v1 --seeds 2000000-2000099
 
+``--dagger-rounds K`` adds DAgger (Ross et al., AISTATS 2011) after the first fit: each round
+rolls the clone out for ``--dagger-episodes`` training seeds in the evaluation env, labels every
+state it visits with the dataset's own expert (the settings in the dataset's metadata; it
+replans only with ``--dagger-replan true``), adds them to the training data and refits for
+``--dagger-epochs``; the last fit is kept. The labels agree with the demonstrations when the
+expert's action is a function of the state: record the dataset with ``gcm demos ... --expert
+clock=progress`` (and, on a fixed scenario, ``--expert reference=shared``: one plan for every
+episode; see ``baselines/expert.py``).
+
 Loss: mean squared error between the network's output and the expert's action (both in
 [-1, 1]), Adam, minibatches drawn from a ``numpy.random.Generator`` seeded by ``--seed``; a
 tenth of the episodes (at least one) is held out for a validation loss. Outputs under
-``--out``: ``policy.pt`` (best validation loss; ``gcm evaluate`` reads it), ``args.json``,
+``--out``: ``policy.pt`` (best validation loss, or the last DAgger fit; ``gcm evaluate`` reads
+it), ``args.json``,
 ``eval.json`` (the end-of-training evaluation on :data:`~baselines.evaluate.VALIDATION_SEEDS`,
 never the held-out evaluation seeds), ``curve.json`` and TensorBoard logs under ``tb/``.
 The dataset's episode seeds must be training seeds (below ``TRAIN_SEED_LIMIT``).
@@ -37,7 +47,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script 
 
 from baselines import policy_nets as nets  # noqa: E402
 from baselines.evaluate import VALIDATION_SEEDS, check_training_seeds, evaluate  # noqa: E402
-from train.common import command_line, parse_args, run_seeds, write_json  # noqa: E402
+from train.common import (  # noqa: E402
+    command_line,
+    parse_args,
+    run_seeds,
+    training_seed,
+    write_json,
+)
 
 
 @dataclass
@@ -74,6 +90,15 @@ class Args:
     """episodes of each intermediate evaluation"""
     threads: int = 1
     """torch CPU threads"""
+    dagger_rounds: int = 0
+    """DAgger rounds after the first fit: roll the clone out, label every state it visits with
+    the dataset's expert (its settings from the metadata; no replanning), refit on all data"""
+    dagger_episodes: int = 20
+    """clone episodes per DAgger round (training seeds)"""
+    dagger_epochs: int = 10
+    """epochs of each DAgger refit"""
+    dagger_replan: bool = False
+    """DAgger's expert replans from a state past its replan error (else it steers back)"""
 
 
 # ----------------------------------------------------------------------------- data
@@ -107,6 +132,7 @@ def load_dataset(path: str, view: str) -> dict:
             "episode": np.repeat(episode, n),
             "n_robots": n,
             "env_id": _dataset_env(folder),
+            "expert": _dataset_expert(folder),
         }
     if view != "central":
         raise ValueError(f"--view must be central or per_robot, got {view!r}")
@@ -125,7 +151,58 @@ def load_dataset(path: str, view: str) -> dict:
         "episode": episode,
         "n_robots": per["actions"].shape[1],
         "env_id": _dataset_env(folder),
+        "expert": _dataset_expert(folder),
     }
+
+
+def _dataset_expert(folder: Path) -> dict:
+    """The expert settings the dataset was recorded with (its metadata), or ``{}``."""
+    meta = json.loads((folder / "data" / "metadata.json").read_text())
+    return dict(meta.get("gcm_env", {}).get("expert", {}))
+
+
+def dagger_data(
+    net, view: str, env_id: str, env_kwargs: dict, expert: dict, seeds, replan: bool = False
+) -> tuple:
+    """DAgger's new data: the states the clone visits, labelled with the expert's actions.
+
+    The clone acts; the expert (``ExpertConfig.from_dict(expert)``, reset on each episode like
+    the demonstrations) labels every state with ``act(obs, replan)``. Returns
+    ``(x, y, stats)`` as float32 tensors in the view's layout.
+    """
+    import gymnasium as gym
+    import torch
+
+    import gcm_env  # noqa: F401 - registers the ids
+    from baselines.expert import ExpertConfig, ExpertPolicy
+
+    teacher = ExpertPolicy(ExpertConfig.from_dict(expert))
+    env = gym.make(env_id, **env_kwargs)
+    xs, ys, wins, steps = [], [], 0, 0
+    net.eval()
+    for seed in seeds:
+        obs, _ = env.reset(seed=int(seed))
+        teacher.reset(env, int(seed))
+        sim = env.unwrapped.sim
+        done, info = False, {}
+        while not done:
+            label = teacher.act(obs, replan=replan)
+            x = obs if view == "central" else sim.task.observe_agents(sim.state)
+            x = np.asarray(x, dtype=np.float32)
+            with torch.no_grad():
+                xt = torch.from_numpy(x)
+                a = net(xt[None])[0] if view == "central" else net(xt)
+            xs.append(x if view == "central" else x.reshape(sim.n_robots, -1))
+            ys.append(label if view == "central" else label.reshape(sim.n_robots, -1))
+            obs, _, terminated, truncated, info = env.step(a.numpy().reshape(-1))
+            done = terminated or truncated
+            steps += 1
+        wins += bool(info.get("is_success"))
+    env.close()
+    stack = np.stack if view == "central" else np.concatenate
+    x_new = torch.from_numpy(stack(xs).astype(np.float32))
+    y_new = torch.from_numpy(stack(ys).astype(np.float32))
+    return x_new, y_new, {"clone_success": wins / len(seeds), "clone_steps": steps}
 
 
 def _dataset_env(folder: Path) -> str:
@@ -187,40 +264,58 @@ def train_one(args: Args) -> dict:
     writer = SummaryWriter(str(out / "tb"))
     curve: list[dict] = []
     best = float("inf")
-    steps_per_epoch = max(1, len(x_tr) // args.batch_size)
     t0 = time.perf_counter()
-    progress = _bar(args.epochs, f"bc {args.view} seed {args.seed}")
+    total_epochs = args.epochs + args.dagger_rounds * args.dagger_epochs
+    progress = _bar(total_epochs, f"bc {args.view} seed {args.seed}")
 
-    # 3. epochs of minibatch regression
-    for epoch in range(1, args.epochs + 1):
-        net.train()
-        order = torch.from_numpy(rng.permutation(len(x_tr)))
-        total = 0.0
-        for k in range(steps_per_epoch):
-            idx = order[k * args.batch_size : (k + 1) * args.batch_size]
-            pred = net.raw(x_tr[idx])
-            loss = torch.mean((pred - y_tr[idx]) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item()
-        net.eval()
-        with torch.no_grad():
-            val = float(torch.mean((net(x_va) - y_va) ** 2)) if len(x_va) else total
-        writer.add_scalar("loss/train", total / steps_per_epoch, epoch)
-        writer.add_scalar("loss/val", val, epoch)
-        if val < best:
-            best = val
-            nets.save_policy_file(out / "policy.pt", net, {**meta, "epoch": epoch})
-        point = {"epoch": epoch, "train_loss": total / steps_per_epoch, "val_loss": val}
-        point["train_s"] = time.perf_counter() - t0
-        if args.eval_every and epoch % args.eval_every == 0 and epoch < args.epochs:
-            seeds = VALIDATION_SEEDS[: args.curve_episodes]
-            s = evaluate(str(out / "policy.pt"), eval_env, seeds, eval_kwargs)["summary"]
-            point["success_rate"] = s["success_rate"]
-            writer.add_scalar("eval/success_rate", s["success_rate"], epoch)
-        curve.append(point)
-        progress(epoch, val)
+    def fit(x_tr, y_tr, epochs: int, first_epoch: int, keep_best: bool) -> None:
+        """Epochs of minibatch regression; saves the best validation loss (or the last)."""
+        nonlocal best
+        steps_per_epoch = max(1, len(x_tr) // args.batch_size)
+        for epoch in range(first_epoch, first_epoch + epochs):
+            net.train()
+            order = torch.from_numpy(rng.permutation(len(x_tr)))
+            total = 0.0
+            for k in range(steps_per_epoch):
+                idx = order[k * args.batch_size : (k + 1) * args.batch_size]
+                pred = net.raw(x_tr[idx])
+                loss = torch.mean((pred - y_tr[idx]) ** 2)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                total += loss.item()
+            net.eval()
+            with torch.no_grad():
+                val = float(torch.mean((net(x_va) - y_va) ** 2)) if len(x_va) else total
+            writer.add_scalar("loss/train", total / steps_per_epoch, epoch)
+            writer.add_scalar("loss/val", val, epoch)
+            if val < best or not keep_best:
+                best = min(best, val)
+                nets.save_policy_file(out / "policy.pt", net, {**meta, "epoch": epoch})
+            point = {"epoch": epoch, "train_loss": total / steps_per_epoch, "val_loss": val}
+            point["train_s"] = time.perf_counter() - t0
+            point["samples"] = len(x_tr)
+            if args.eval_every and epoch % args.eval_every == 0 and epoch < total_epochs:
+                seeds = VALIDATION_SEEDS[: args.curve_episodes]
+                s = evaluate(str(out / "policy.pt"), eval_env, seeds, eval_kwargs)["summary"]
+                point["success_rate"] = s["success_rate"]
+                writer.add_scalar("eval/success_rate", s["success_rate"], epoch)
+            curve.append(point)
+            progress(epoch, val)
+
+    # 3. epochs of minibatch regression, then DAgger rounds (the last fit is kept)
+    fit(x_tr, y_tr, args.epochs, 1, keep_best=args.dagger_rounds == 0)
+    dagger = []
+    for r in range(args.dagger_rounds):
+        seeds = [training_seed(args.seed, 1000 * (r + 1) + e) for e in range(args.dagger_episodes)]
+        x_new, y_new, stats = dagger_data(
+            net, args.view, eval_env, eval_kwargs, data["expert"], seeds, args.dagger_replan
+        )
+        x_tr, y_tr = torch.cat([x_tr, x_new]), torch.cat([y_tr, y_new])
+        dagger.append({"round": r + 1, **stats, "samples": len(x_tr)})
+        writer.add_scalar("dagger/clone_success", stats["clone_success"], r + 1)
+        first = args.epochs + r * args.dagger_epochs + 1
+        fit(x_tr, y_tr, args.dagger_epochs, first, keep_best=False)
     train_s = time.perf_counter() - t0
 
     # 4. final evaluation of the saved (best validation) policy
@@ -232,12 +327,13 @@ def train_one(args: Args) -> dict:
         "method": meta["method"],
         "seed": args.seed,
         "train_s": train_s,
-        "epochs": args.epochs,
+        "epochs": total_epochs,
+        "dagger": dagger,
         "samples": len(x_tr),
         "best_val_loss": best,
         "eval_env": eval_env,
     }
-    writer.add_scalar("eval/success_rate", summary["success_rate"], args.epochs)
+    writer.add_scalar("eval/success_rate", summary["success_rate"], total_epochs)
     writer.close()
     curve[-1]["success_rate"] = summary["success_rate"]
     write_json(out / "curve.json", curve)
