@@ -57,6 +57,7 @@ the literal method):
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -332,6 +333,16 @@ def _cross(a, b) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+@functools.lru_cache(maxsize=64)
+def _circle(n: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+    """``cos`` and ``sin`` of the F1 direction angles ``k * beta``, ``(n, 1)`` each (read-only)."""
+    ang = np.arange(n) * beta
+    cos_a, sin_a = np.cos(ang)[:, None], np.sin(ang)[:, None]
+    cos_a.setflags(write=False)
+    sin_a.setflags(write=False)
+    return cos_a, sin_a
+
+
 def neb_forces(
     p_p: np.ndarray,
     p_c: np.ndarray,
@@ -359,8 +370,8 @@ def neb_forces(
         dirs = params.K1 * length * np.stack([normal, -normal])
     else:
         tau, u, v = _tangent_basis(p_p, p_n)
-        ang = np.arange(params.n_directions) * params.beta_bar
-        dirs = params.K1 * length * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
+        cos_a, sin_a = _circle(params.n_directions, params.beta_bar)
+        dirs = params.K1 * length * (cos_a * u + sin_a * v)
     f_is = (p_p - p_c) + (p_n - p_c)
     f_par = float(f_is @ tau) * tau
     f_perp = f_is - f_par
@@ -410,6 +421,8 @@ class NEBSmoother:
         self.model = _CheckerModel(model) if self.checker is not None else model
         self.objective = objective
         self.params = params if params is not None else NEBParams()
+        n_max = self.params.n_max
+        self._shrink_scale = 1.0 - np.arange(n_max) / n_max
 
     # -- model access ------------------------------------------------------------------
 
@@ -447,8 +460,7 @@ class NEBSmoother:
         self._key = key
         p_p, p_c, p_n = path[k - 1, i, :3], path[k, i, :3], path[k + 1, i, :3]
         dirs, f2, f3 = neb_forces(p_p, p_c, p_n, prm, self._step[k, i])
-        f1_opts = np.vstack([np.zeros((1, 3)), dirs])  # option 0: F1 = 0
-        shrink = 1.0 - np.arange(prm.n_max) / prm.n_max  # F2, F3 scale for n = 0..n_max-1
+        shrink = self._shrink_scale  # F2, F3 scale for n = 0..n_max-1
         # Candidates: the S F1 directions first; then, for the F1 outcome they select, the
         # n_max Algorithm-1 displacements F1 + shrink_n (F2 + F3). Each configuration's cost
         # is independent of the others in a batch, so evaluating only the outcome's n_max
@@ -461,14 +473,15 @@ class NEBSmoother:
         j = int(np.argmin(c))
         opt, c_f1 = (j + 1, c[j]) if c[j] < c_c else (0, c_c)
         # Algorithm 1 with "and": first n with cost(p_c + F) <= c_c; at n = n_max, F = F1.
-        alg_disp = f1_opts[opt] + shrink[:, None] * (f2 + f3)
+        f1 = dirs[opt - 1] if opt else np.zeros(3)  # option 0: F1 = 0
+        alg_disp = f1 + shrink[:, None] * (f2 + f3)
         alg = self._cost_valid_moved(path[k], i, p_c + alg_disp)
         ok = np.nonzero(alg <= c_c)[0]
         if len(ok):
             n = int(ok[0])
             move, c_new = alg_disp[n], alg[n]
         else:
-            move, c_new = f1_opts[opt], c_f1
+            move, c_new = f1, c_f1
         if not np.any(move):
             self._shrink(k, i)
             return
