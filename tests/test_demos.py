@@ -182,8 +182,8 @@ def test_a_shared_reference_dataset_is_the_same_for_1_and_2_workers(tmp_path, mo
     shared = EXPERT.with_overrides(
         {"reference": "shared", "clock": "progress", "replan_error": 0.5}
     )
-    one = make_demos("gcm_env/Open-v1", episodes=3, dataset_id="gcm/shared-v0", root=tmp_path / "one",
-                     env_kwargs=KW, expert=shared, workers=1)  # fmt: skip
+    one = make_demos("gcm_env/Open-v1", episodes=3, dataset_id="gcm/shared-v0",
+                     root=tmp_path / "one", env_kwargs=KW, expert=shared, workers=1)  # fmt: skip
     monkeypatch.chdir(tmp_path)  # a relative root (Minari once doubled it)
     two = make_demos("gcm_env/Open-v1", episodes=3, dataset_id="gcm/shared-v0", root="two",
                      env_kwargs=KW, expert=shared, workers=2)  # fmt: skip
