@@ -81,16 +81,19 @@ class ValidityChecker:
         self._check_bounds = not (
             mb is not None and np.array_equal(mb.lo, space.lo) and np.array_equal(mb.hi, space.hi)
         )
-        # A GCMModel evaluates validity, cost and lambda2 alone in one call, with the bounds
-        # of both the model and the space (their intersection: inside it exactly when inside
-        # each) tested in the kernel.
+        # A GCMModel evaluates validity, cost and lambda2 alone (evaluate_state), with the
+        # bounds of both the model and the space (their intersection: inside it exactly when
+        # inside each) tested in the kernel.
         self._state = getattr(model, "evaluate_state", None)
         if self._state is not None:
             lo, hi = np.array(space.lo, dtype=float), np.array(space.hi, dtype=float)
             if mb is not None:
                 lo = np.maximum(lo, np.asarray(mb.lo, dtype=float))
                 hi = np.minimum(hi, np.asarray(mb.hi, dtype=float))
-            self._box = (np.ascontiguousarray(lo), np.ascontiguousarray(hi))
+            lo, hi = np.ascontiguousarray(lo), np.ascontiguousarray(hi)
+            lo.setflags(write=False)  # read-only like the model's bounds: the kernels' compiled
+            hi.setflags(write=False)  # code (argument types) is then shared with evaluate's
+            self._box = (lo, hi)
 
     @property
     def lambda2_min(self) -> float:

@@ -458,41 +458,14 @@ _JACOBI_MAX_N = 12
 
 
 @njit(cache=True)
-def _state(P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, lam, cost, valid):
-    """lambda2, cost and validity of configurations P (B, N, 3 or 4; x, y, z read) in one call.
-
-    :func:`_weights` then :func:`_spectrum` without the Fiedler vector (the Jacobi iteration on
-    L does not depend on it), as :meth:`GCMModel.evaluate` computes them. Returns False, having
-    computed nothing, when a position is not finite.
-    """
-    n_b, n = P.shape[0], P.shape[1]
-    for b in range(n_b):
-        for i in range(n):
-            for c in range(3):
-                if not math.isfinite(P[b, i, c]):
-                    return False
-    A = np.empty((n_b, n, n))
-    L = np.empty((n_b, n, n))
-    alpha = np.empty((n_b, n))
-    ok = np.empty(n_b, dtype=np.bool_)
-    inb = np.empty(n_b, dtype=np.bool_)
-    none = np.empty((0, 0, 0))
-    _weights(
-        P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, A, L, alpha, ok, inb, False,
-        none, none, none, none, none,
-    )  # fmt: skip
-    _spectrum(L, ok, prm, False, lam, cost, valid, np.empty((n_b, 0)))
-    return True
-
-
-@njit(cache=True)
 def _state_moved(base, m, X, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, lam, cost, valid):
-    """:func:`_state` of the configurations ``base`` (N, 3 or 4) with robot ``m`` at ``X[b]``.
+    """lambda2, cost and validity of ``base`` (N, 3 or 4) with robot ``m`` at each ``X[b]``.
 
     The batch the NEB smoother's candidates form: only robot ``m`` differs between them, so the
     terms that do not involve it (pair weights, link clearances, obstacle factors and bounds of
     the other robots) are computed once, by the same functions on the same positions, and every
-    product and sum is formed in :func:`_weights`'s order: the values are :func:`_state`'s.
+    product and sum is formed in :func:`_weights`'s order: the values are those of
+    :func:`_weights` then :func:`_spectrum` (as :meth:`GCMModel.evaluate_state` gives them).
     Returns False, having computed nothing, when a position is not finite.
     """
     n, n_b, n_k = base.shape[0], X.shape[0], kind.shape[0]
@@ -747,12 +720,7 @@ class GCMModel:
         the model's (the checker passes the intersection of its space's and the model's).
         """
         q = np.asarray(q, dtype=float)
-        if (
-            q.ndim < 2
-            or q.shape[-1] != 4
-            or not 2 <= q.shape[-2] <= _JACOBI_MAX_N
-            or not q.flags.c_contiguous
-        ):
+        if q.ndim < 2 or q.shape[-1] != 4 or not 2 <= q.shape[-2] <= _JACOBI_MAX_N:
             p, batch = self._positions(q)
             ev = self.evaluate(q)
             valid = ev.valid
@@ -761,12 +729,21 @@ class GCMModel:
                 valid = valid & inside.reshape(batch)
             return ev.lambda2, ev.cost, valid
         batch = q.shape[:-2]
-        p = q.reshape((-1,) + q.shape[-2:])  # (B, N, 4): the kernels read x, y, z only
+        # (B, N, 3) and the kernels' argument types as evaluate's: their compiled code is shared
+        p = np.ascontiguousarray(q[..., :3]).reshape((-1,) + q.shape[-2:-1] + (3,))
         lo, hi = self._box if box is None else box
         lam, cost = np.empty(len(p)), np.empty(len(p))
         valid = np.empty(len(p), dtype=np.bool_)
-        if not _state(p, self._prm, *self._packed, lo, hi, lam, cost, valid):
+        if not np.isfinite(p).all():
             raise ValueError("configurations contain NaN or infinite positions")
+        n_b, n = p.shape[0], p.shape[1]
+        A = np.empty((n_b, n, n))
+        L = np.empty((n_b, n, n))
+        alpha = np.empty((n_b, n))
+        ok = np.empty(n_b, dtype=np.bool_)
+        inb = np.empty(n_b, dtype=np.bool_)
+        _weights(p, self._prm, *self._packed, lo, hi, A, L, alpha, ok, inb, False, *_NO_WEIGHTS)
+        _spectrum(L, ok, self._prm, False, lam, cost, valid, np.empty((n_b, 0)))
         return lam.reshape(batch), cost.reshape(batch), valid.reshape(batch)
 
     def evaluate_state_moved(
