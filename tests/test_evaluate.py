@@ -137,6 +137,9 @@ def test_cli_writes_json(tmp_path, capsys):
         (["gradient", "--env", "gcm_env/Nope-v0", "--seeds", "0"], "Nope"),
         (["gradient", "--env", "gcm_env/Open-v0", "--seeds", "0", "--env-kwarg", "x=1"], "x"),
         (["missing_dir/policy.pt", "--env", "gcm_env/Open-v0", "--seeds", "0"], "missing_dir"),
+        (["expert", "--env", "gcm_env/Open-v0", "--seeds", "0", "--expert", "nope=1"], "'nope'"),
+        (["expert", "--env", "gcm_env/Open-v0", "--seeds", "0", "--expert", "k_p=-1"], "k_p"),
+        (["gradient", "--env", "gcm_env/Open-v0", "--seeds", "0", "--expert", "k_p=1"], "--expert"),
     ],
 )
 def test_cli_bad_input(argv, message, capsys):
