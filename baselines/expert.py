@@ -87,7 +87,8 @@ class ExpertConfig:
             T-RRT settings and iteration budget. The default is a gentler cooling of the
             transition test (the temperature falls with climbs measured against the whole cost
             range, at least 100), which crosses cost barriers between cheap start and goal
-            formations (``warehouse``, see docs/results.md) at the price of costlier raw paths.
+            formations at the price of costlier raw paths (``warehouse`` needed it before the
+            planar workspace guide; see docs/results.md).
         limit_fraction: fraction of the env's speed, acceleration and yaw-rate limits the
             trajectory may use (the rest is the tracker's headroom).
         k_p: position gain, 1/s. k_yaw: yaw gain, 1/s.

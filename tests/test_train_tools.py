@@ -34,5 +34,13 @@ def test_plot_curves_writes_a_png(tmp_path):
     curve = [{"env_steps": 100, "success_rate": 0.0}, {"env_steps": 200, "success_rate": 0.4}]
     (run / "curve.json").write_text(json.dumps(curve))
     out = tmp_path / "c.png"
-    main(["--run", f"PPO={run}", "--level", "BC=0.5", "--out", str(out)])
+    rounds = [{"round": 1, "clone_success": 0.0, "clone_steps": 50},
+              {"round": 2, "clone_success": 1.0, "clone_steps": 80}]  # fmt: skip
+    (run / "eval.json").write_text(json.dumps({"summary": {"dagger": rounds}}))
+    main(
+        ["--run", f"PPO={run}", "--dagger", f"DAgger={run}", "--level", "BC=0.5", "--out", str(out)]
+    )
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(SystemExit):  # a run without DAgger rounds
+        (run / "eval.json").write_text(json.dumps({"summary": {}}))
+        main(["--dagger", f"DAgger={run}", "--out", str(tmp_path / "d.png")])
