@@ -126,11 +126,12 @@ def cmd_demos(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
-    rate = (summary.episodes - summary.resumed) / max(summary.wall_s, 1e-9) * 60
+    ran = summary.episodes - summary.resumed
+    rate = f", {ran / max(summary.wall_s, 1e-9) * 60:.1f} episodes/min" if ran else ""
     print(
         f"wrote {summary.path}: {summary.kept} of {summary.episodes} episodes kept "
         f"({summary.successes} successful and violation-free"
         + (f", {summary.resumed} resumed" if summary.resumed else "")
-        + f"), {rate:.1f} episodes/min"
+        + f"){rate}"
     )
     return 0
