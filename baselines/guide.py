@@ -31,8 +31,6 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from baselines.space import FleetSpace
 
@@ -167,6 +165,10 @@ def _grid_path(free, cost_factor, xs, ys, a, b):
         rows.append(src[ok])
         cols.append(dst[ok])
         w.append(step * f[ok])
+    # scipy here, not at import: 3D planning (and the OMPL peer's lean venv) never needs it
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
     r, c, ww = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
     graph = csr_matrix(
         (np.concatenate([ww, ww]), (np.concatenate([r, c]), np.concatenate([c, r]))),
