@@ -102,7 +102,7 @@ def _progress(total: int, quiet: bool):
     return update, bar.close
 
 
-def record_video(policy_spec: str, env_id: str, env_kwargs: dict, seed: int, out: str) -> None:
+def record_video(policy_spec: Any, env_id: str, env_kwargs: dict, seed: int, out: str) -> None:
     """Render one episode of the policy to ``out`` (mp4 through moviepy), atomically."""
     import gymnasium as gym
 
@@ -159,5 +159,5 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(json_safe(result), indent=1) + "\n")
     if args.video is not None:
-        record_video(args.policy, args.env, env_kwargs, args.seeds[0], args.video)
+        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video)
     return 0
