@@ -15,7 +15,7 @@ import sys
 from dataclasses import replace
 from typing import Any
 
-from baselines.evaluate_cli import parse_env_kwarg
+from baselines.evaluate_cli import add_expert_option, parse_env_kwarg
 from gcm_env.cli import int_in
 
 __all__ = ["add_demos_command", "cmd_demos"]
@@ -72,14 +72,7 @@ def add_demos_command(sub: Any) -> None:
         help="planner iteration budget of each plan (default: the expert's)",
     )
     p.add_argument("--neb-iters", type=int, default=None, help="NEB sweeps (default: expert's)")
-    p.add_argument(
-        "--expert",
-        type=parse_env_kwarg,
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="an ExpertConfig setting (repeatable), e.g. reference=shared clock=progress",
-    )
+    add_expert_option(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_demos)
 

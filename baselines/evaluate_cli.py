@@ -48,11 +48,23 @@ def parse_env_kwarg(text: str) -> tuple[str, Any]:
     """``KEY=VALUE`` with the value read as YAML (numbers, booleans, mappings, strings)."""
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
-        raise argparse.ArgumentTypeError(f"env-kwarg: expected KEY=VALUE, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
     try:
         return key.strip(), yaml.safe_load(value)
     except yaml.YAMLError:
-        raise argparse.ArgumentTypeError(f"env-kwarg {key}: cannot read value {value!r}") from None
+        raise argparse.ArgumentTypeError(f"{key}: cannot read value {value!r}") from None
+
+
+def add_expert_option(p: argparse.ArgumentParser, prefix: str = "") -> None:
+    """``--expert KEY=VALUE`` (repeatable): an ``ExpertConfig`` setting, value read as YAML."""
+    p.add_argument(
+        "--expert",
+        type=parse_env_kwarg,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=f"{prefix}an ExpertConfig setting (repeatable), e.g. reference=shared clock=progress",
+    )
 
 
 def add_evaluate_command(sub: Any) -> None:
@@ -73,14 +85,7 @@ def add_evaluate_command(sub: Any) -> None:
         help="argument of gymnasium.make (repeatable; value read as YAML)",
     )
     p.add_argument("--seeds", type=parse_seeds, required=True, metavar="A-B", help="episode seeds")
-    p.add_argument(
-        "--expert",
-        type=parse_env_kwarg,
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="POLICY expert: an ExpertConfig setting (repeatable), e.g. reference=shared",
-    )
+    add_expert_option(p, "POLICY expert: ")
     p.add_argument("--json", default=None, metavar="OUT", help="write rows and summary here")
     p.add_argument("--video", default=None, metavar="OUT.mp4", help="render the first episode")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
