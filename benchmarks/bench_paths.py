@@ -24,13 +24,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numpy as np
 
-from baselines.pipeline import PipelineConfig, plan_result, run_pipeline
+from baselines.pipeline import PipelineConfig, run_pipeline
 from baselines.trajectory import TrajectoryLimits, time_parameterise
-from benchmarks.common import command_line, fmt, mean, median, write_json
+from benchmarks import bench_planar
+from benchmarks.common import command_line, fmt, mean, write_json
 from benchmarks.machine import machine, machine_info
 from gcm_env.scenario import list_scenarios, load_scenario
 
@@ -108,47 +108,11 @@ def part_paths(seeds: list[int], cfg: PipelineConfig) -> list[dict]:
 
 
 def part_planning(seeds: list[int], cfg: PipelineConfig, time_limit: float) -> dict:
+    """Every planar scenario's median planning time against ``academic``'s, same run: the
+    measurement of ``benchmarks/bench_planar.py`` over the registered planar scenarios."""
     names = ["academic"] + [n for n in list_scenarios() if load_scenario(n).planar is not None]
-    out: dict = {}
-    print("\nscenario          solved  median_s  median_iterations  times_s")
-    for name in names:
-        problem = cfg.build_problem(name)
-        runs = []
-        for seed in seeds:
-            t0 = time.perf_counter()
-            r = plan_result(
-                problem,
-                seed,
-                planner=cfg.planner,
-                sampler=cfg.sampler,
-                time_limit=time_limit,
-                max_iterations=cfg.max_iterations,
-                **dict(cfg.planner_overrides),
-            )
-            runs.append(
-                {
-                    "seed": seed,
-                    "solved": r.solved,
-                    "time_s": time.perf_counter() - t0,
-                    "iterations": r.stats.iterations,
-                }
-            )
-        # an unsolved run counts at its full budget (a lower bound of its time)
-        out[name] = {
-            "runs": runs,
-            "solved": sum(x["solved"] for x in runs),
-            "median_s": median(x["time_s"] for x in runs),
-            "median_iterations": median(x["iterations"] for x in runs),
-        }
-        o = out[name]
-        print(
-            f"{name:16s}  {o['solved']:2d}/{len(runs):<2d}  {o['median_s']:8.2f}  "
-            f"{o['median_iterations']:17.0f}  " + " ".join(f"{x['time_s']:.1f}" for x in runs),
-            flush=True,
-        )
-    base = out["academic"]["median_s"]
+    out = bench_planar.run(names, seeds, cfg, time_limit, cfg.max_iterations)
     for name in names[1:]:
-        out[name]["ratio_to_academic"] = out[name]["median_s"] / base
         print(f"{name}: median planning time {out[name]['ratio_to_academic']:.2f}x academic's")
     return out
 

@@ -647,7 +647,9 @@ class GCMModel:
             raise ValueError("configurations contain NaN or infinite positions")
         return p, batch
 
-    def _laplacian(self, p: np.ndarray, store: bool = False):
+    def _laplacian(self, p: np.ndarray, store: bool = False, box=None):
+        """The weights kernel's outputs for positions ``p`` (B, N, 3); ``box``: (lo, hi) in
+        place of the model's bounds."""
         n_b, n = p.shape[0], p.shape[1]
         A = np.empty((n_b, n, n))
         L = np.empty((n_b, n, n))
@@ -659,7 +661,8 @@ class GCMModel:
             w = [np.ones((n_b, n, n)) for _ in range(4)] + [np.ones((n_b, n, k))]
         else:
             w = _NO_WEIGHTS
-        _weights(p, self._prm, *self._packed, *self._box, A, L, alpha, ok, inb, store, *w)
+        lo, hi = self._box if box is None else box
+        _weights(p, self._prm, *self._packed, lo, hi, A, L, alpha, ok, inb, store, *w)
         weights = None
         if store:
             for arr in w[:4]:
@@ -736,14 +739,8 @@ class GCMModel:
         valid = np.empty(len(p), dtype=np.bool_)
         if not np.isfinite(p).all():
             raise ValueError("configurations contain NaN or infinite positions")
-        n_b, n = p.shape[0], p.shape[1]
-        A = np.empty((n_b, n, n))
-        L = np.empty((n_b, n, n))
-        alpha = np.empty((n_b, n))
-        ok = np.empty(n_b, dtype=np.bool_)
-        inb = np.empty(n_b, dtype=np.bool_)
-        _weights(p, self._prm, *self._packed, lo, hi, A, L, alpha, ok, inb, False, *_NO_WEIGHTS)
-        _spectrum(L, ok, self._prm, False, lam, cost, valid, np.empty((n_b, 0)))
+        _, L, _, ok, _, _ = self._laplacian(p, box=(lo, hi))
+        _spectrum(L, ok, self._prm, False, lam, cost, valid, np.empty((len(p), 0)))
         return lam.reshape(batch), cost.reshape(batch), valid.reshape(batch)
 
     def evaluate_state_moved(
