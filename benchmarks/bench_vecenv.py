@@ -7,7 +7,8 @@ each measurement first learns one rollout (numba compilation, torch start-up), t
 ``model.learn`` over ``--timesteps`` more env steps. ``--rounds`` interleaved rounds, best of
 each side; torch runs one thread unless ``--torch-threads`` says otherwise (the same for both
 sides). Also timed, for the split: the env alone under random actions (the rollout's
-share). The headline is the ratio of PPO env-steps per second, target >= 5x. The machine and the
+share). The headline is the ratio of PPO env-steps per second, target >= 5x; beside it the
+bound that PPO's own cost (native PPO time minus its env's) puts on that ratio. The machine and the
 load average are printed with the figures.
 
 Usage::
@@ -128,6 +129,12 @@ def main(argv: list[str] | None = None) -> int:
     ratio_env = best_env[native] / best_env[dummy]
     print(f"PPO steps/s native / per-env: {ratio_ppo:.2f}x (target >= 5x: "
           f"{'met' if ratio_ppo >= 5 else 'MISSED'}); env alone: {ratio_env:.2f}x")  # fmt: skip
+    # Amdahl: what PPO itself costs per step (native PPO minus its env alone) bounds the ratio
+    # that any env, however fast, could reach against the per-env path.
+    ppo_own = 1.0 / best_ppo[native] - 1.0 / best_env[native]
+    bound = (1.0 / best_ppo[dummy]) / ppo_own if ppo_own > 0 else float("inf")
+    print(f"PPO's own cost {ppo_own * 1e6:.1f} us/step (native PPO minus its env alone): "
+          f"an infinitely fast env would reach {bound:.2f}x")  # fmt: skip
     print("load average after: " + ", ".join(f"{x:.2f}" for x in load_after))
     if args.json is not None:
         write_json(
@@ -139,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
                 "env_steps_per_s": best_env,
                 "ratio_ppo": ratio_ppo,
                 "ratio_env": ratio_env,
+                "ppo_own_us_per_step": ppo_own * 1e6,
+                "ratio_bound_infinitely_fast_env": bound,
                 "loadavg_after": list(load_after),
             },
             indent=2,

@@ -136,7 +136,7 @@ def _point_gap(lo, hi, p):
     return math.sqrt(gx * gx + gy * gy + gz * gz)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _weights(
     P,
     prm,
@@ -226,7 +226,7 @@ def _weights(
                 L[b, j, j] += w
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _violations(P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, obstacle, robot, outside):
     """Per-robot hard-requirement violations of configurations P (B, N, 3), into (B, N) bools.
 
@@ -436,7 +436,7 @@ def _jacobi_fiedler(L, want_vec, vec):
     return L[i2, i2]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _spectrum(L, ok, prm, want_vec, lam, cost, valid, vec):
     """lambda2 (snapped to 0 below _LAMBDA2_ZERO), cost, validity and v2 of each L (B, N, N)."""
     work = np.empty_like(L[0])

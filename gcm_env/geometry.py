@@ -130,7 +130,7 @@ def _point_distances(points, kind, center, ext, rot, out_d, out_o):
             out_o[m, k, 0], out_o[m, k, 1], out_o[m, k, 2] = ox, oy, oz
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _min_distances(points, kind, center, ext, rot, lo, hi, out):
     """Distance from each point to the nearest obstacle, skipping boxes that cannot be nearer."""
     for m in range(points.shape[0]):
@@ -219,7 +219,7 @@ def _ray_hit(kind, c, ext, cs, sn, px, py, pz, dx, dy, dz, max_range):
     return lo_s if lo_s <= hi_s else max_range
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _ray_distances(origins, dirs, max_range, kind, center, ext, rot, aabb_lo, aabb_hi, out):
     for m in range(origins.shape[0]):
         px, py, pz = origins[m, 0], origins[m, 1], origins[m, 2]

@@ -14,6 +14,8 @@ terminations.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +29,7 @@ from gcm_env.scenario import Scenario
 __all__ = ["World", "WorldState", "default_ray_directions"]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _pair_kernel(pos, offsets, distances):
     """Pairwise offsets and distances of fleets pos (M, N, 3+) (only the first three columns
     are read)."""
@@ -44,7 +46,7 @@ def _pair_kernel(pos, offsets, distances):
                 distances[m, i, j] = math.sqrt(ox * ox + oy * oy + oz * oz)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _bounds_rays_min(pos, dirs, lo, hi, rays):
     """Cap the readings rays (M, R) from points pos (M, 3) by the walls of the box [lo, hi]."""
     for m in range(pos.shape[0]):
@@ -171,6 +173,9 @@ class World:
             self.ray_directions = d
         self._lo = scenario.bounds.lo
         self._hi = scenario.bounds.hi
+        self._thread_min: int | None = None  # see use_threads
+        self._pool: ThreadPoolExecutor | None = None
+        self._pool_pid = 0
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -200,12 +205,17 @@ class World:
             velocity = np.zeros(q.shape[:-1] + (3,))
             yaw_rate = np.zeros(q.shape[:-1])
         pos = np.ascontiguousarray(q[..., :3])
+        pool = self._pool_for(pos)
+        # The obstacle queries (clearance, rays) and the GCM model are independent: with a
+        # pool they run on two cores at once (their kernels release the GIL).
+        geometry = pool.submit(self._geometry, pos) if pool is not None else None
         ev = self.model.evaluate(pos)
         near_obstacle, in_cylinder, outside = self.model.violations(pos)
         b, n = q.shape[:-2], q.shape[-2]
         offsets = np.empty(b + (n, n, 3))
         distances = np.empty(b + (n, n))
         _pair_kernel(q.reshape(-1, n, 4), offsets.reshape(-1, n, n, 3), distances.reshape(-1, n, n))
+        clearance, rays = geometry.result() if geometry is not None else self._geometry(pos)
         return WorldState(
             q=q,
             velocity=velocity,
@@ -214,14 +224,33 @@ class World:
             cost=np.asarray(ev.cost),
             adjacency=np.asarray(ev.adjacency),
             alpha=np.asarray(ev.alpha),
-            clearance=self.field.min_clearance(pos),
+            clearance=clearance,
             in_bounds=~outside,
             in_cylinder=in_cylinder,
             near_obstacle=near_obstacle,
             offsets=offsets,
             distances=distances,
-            rays=self._rays(pos) if self.ray_directions is not None else None,
+            rays=rays,
         )
+
+    def use_threads(self, min_robots: int = 256) -> None:
+        """Measure batches of at least ``min_robots`` robots on two threads (obstacle queries
+        beside the GCM model), on machines with more than one core. Results are identical;
+        the vector env turns this on for its large batches."""
+        self._thread_min = int(min_robots) if (os.cpu_count() or 1) > 1 else None
+
+    def _pool_for(self, pos: np.ndarray) -> ThreadPoolExecutor | None:
+        if self._thread_min is None or pos.size < 3 * self._thread_min:
+            return None
+        if self._pool is None or self._pool_pid != os.getpid():  # a forked child needs its own
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="gcm-world")
+            self._pool_pid = os.getpid()
+        return self._pool
+
+    def _geometry(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Clearance (*b, N) and range readings (*b, N, R) or None at positions ``pos``."""
+        rays = self._rays(pos) if self.ray_directions is not None else None
+        return self.field.min_clearance(pos), rays
 
     def _rays(self, pos: np.ndarray) -> np.ndarray:
         """Range readings (*b, N, R) from the robots at ``pos`` (*b, N, 3), m."""

@@ -3,6 +3,8 @@ the per-env path on fixed actions (autoresets included), seeding, the curriculum
 
 from __future__ import annotations
 
+import os
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -99,3 +101,36 @@ def test_ppo_trains_on_it():
     obs = venv.reset()
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (8, 16)
+
+
+@pytest.mark.parametrize("env_id", ["gcm_env/Forest-v1", "gcm_env/PlanarWarehouse-v1"])
+def test_threaded_measurement_is_identical(env_id):
+    """Batches of >= 256 robots measure the obstacles on a second thread; nothing changes."""
+    b, kw = 70, dict(start_noise=0.1, max_episode_steps=20)  # 280 robots: threads on
+    threaded = GCMSB3VecEnv(env_id, b, **kw)
+    serial = GCMSB3VecEnv(GCMVectorEnv(b, **_native_kwargs(env_id, kw), threads=False))
+    if (os.cpu_count() or 1) > 1:
+        assert threaded.venv.world._pool_for(np.zeros((b, 4, 3))) is not None
+    assert serial.venv.world._pool_for(np.zeros((b, 4, 3))) is None
+    threaded.seed(5)
+    serial.seed(5)
+    np.testing.assert_array_equal(threaded.reset(), serial.reset())
+    rng = np.random.default_rng(1)
+    shape = (b,) + threaded.action_space.shape
+    for _ in range(45):  # autoresets included
+        a = rng.uniform(-1, 1, shape).astype(np.float32)
+        o1, r1, d1, i1 = threaded.step(a)
+        o2, r2, d2, i2 = serial.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        assert [i["min_clearance"] for i in i1] == [i["min_clearance"] for i in i2]
+
+
+def _native_kwargs(env_id, kw):
+    spec = gym.spec(env_id)
+    return {
+        **spec.kwargs,
+        **kw,
+        "autoreset_mode": "same_step",
+    }

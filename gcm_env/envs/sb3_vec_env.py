@@ -102,13 +102,11 @@ class GCMSB3VecEnv(VecEnv):
         obs, reward, terminated, truncated, info = self.venv.step(self._actions)
         self._actions = None
         dones = terminated | truncated
-        infos = self._split(info)
+        infos = self._split(info, truncated & ~terminated)
         if dones.any():
             final = info["final_obs"]
             for i in np.flatnonzero(dones):
                 infos[i]["terminal_observation"] = final[i]
-        for i, d in enumerate(infos):
-            d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -139,16 +137,24 @@ class GCMSB3VecEnv(VecEnv):
         """The native env's start-curriculum knob, in [0, 1]."""
         self.venv.set_curriculum_difficulty(difficulty)
 
-    def _split(self, info: dict[str, Any]) -> list[dict[str, Any]]:
+    def _split(
+        self, info: dict[str, Any], time_limit: np.ndarray | None = None
+    ) -> list[dict[str, Any]]:
         """The native env's batched info as one dict per sub-env (masks dropped): Python
-        scalars for the per-fleet entries, row views for the per-robot arrays."""
-        columns: dict[str, list] = {}
+        scalars for the per-fleet entries, row views for the per-robot arrays, and SB3's
+        ``"TimeLimit.truncated"`` from ``time_limit`` (B,) when given. One pass over the rows:
+        at hundreds of sub-envs this runs every step, beside the batched physics."""
+        keys: list[str] = []
+        columns: list[list] = []
         for key, value in info.items():
             if key.startswith("_") or key == "final_obs":
                 continue
-            columns[key] = value.tolist() if value.ndim == 1 else list(value)
-        keys = list(columns)
-        return [dict(zip(keys, row, strict=True)) for row in zip(*columns.values(), strict=True)]
+            keys.append(key)
+            columns.append(value.tolist() if value.ndim == 1 else list(value))
+        if time_limit is not None:
+            keys.append("TimeLimit.truncated")
+            columns.append(time_limit.tolist())
+        return [dict(zip(keys, row)) for row in zip(*columns)]  # noqa: B905 - equal lengths
 
 
 def make_sb3_vec_env(

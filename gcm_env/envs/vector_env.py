@@ -87,7 +87,10 @@ class GCMVectorEnv(VectorEnv):
     ``num_envs``; ``scenario``, ``dt``, ``v_max``, ``yaw_rate_max``, ``dynamics_kwargs``,
     ``task_config``, ``task_version``, ``horizon`` (v1: ``max_episode_steps`` unless given),
     ``curriculum``, ``start_noise``, ``render_mode`` (``"rgb_array"``: a frame of sub-env 0)
-    and ``render_size`` as in ``GCMEnv``; ``max_episode_steps``; ``autoreset_mode``.
+    and ``render_size`` as in ``GCMEnv``; ``max_episode_steps``; ``autoreset_mode``;
+    ``threads`` (default True): on a machine with more than one core, measure batches of at
+    least 256 robots on two threads, the obstacle queries beside the GCM model (identical
+    results; :meth:`~gcm_env.world.World.use_threads`).
     ``dynamics`` and ``drive`` as in ``GCMEnv``. Not for generated scenarios
     (``RandomForest``): each fleet would have its own obstacle field and the batched GCM kernel
     evaluates every fleet against one field, so a batch would be ``B`` separate evaluations; use
@@ -126,6 +129,7 @@ class GCMVectorEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 480),
+        threads: bool = True,
     ) -> None:
         if dynamics not in DYNAMICS:
             raise ValueError(f"unknown dynamics {dynamics!r}; known: {DYNAMICS}")
@@ -178,6 +182,8 @@ class GCMVectorEnv(VectorEnv):
         self.world, self.task = make_world_task(
             self.scenario, self.dynamics, self.task_config, v_max
         )
+        if threads:
+            self.world.use_threads()
         self.metadata = {
             **self.metadata,
             "render_fps": round(1.0 / float(dt)),
