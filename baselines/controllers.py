@@ -1,4 +1,5 @@
-"""Hand-written fleet controllers: ``go-to-goal`` and ``gradient`` (connectivity maintenance).
+"""Hand-written fleet controllers: ``go-to-goal``, ``gradient`` (connectivity maintenance) and
+``potential-field`` (reactive formation control).
 
 Both follow the policy protocol of :mod:`baselines.evaluate` (the planner expert's shape):
 ``policy.reset(env, seed)`` right after ``env.reset(seed=seed)``, then ``policy.act(obs)`` each
@@ -21,6 +22,19 @@ expert), so they work for any scenario, fleet size and dynamics the env supports
   pushes robots away from obstacles and from each other. Departure from the paper: none; the
   controller is not part of it.
 
+* :class:`PotentialField`: a reactive formation controller with exact obstacle geometry, the
+  cheap privileged teacher of the learned policies on generated maps (``train/bc.py --teacher
+  potential-field``; "learning by cheating", Chen et al., CoRL 2019). The fleet follows a
+  virtual leader (Leonard and Fiorelli, CDC 2001) that moves from the fleet's centroid toward
+  the goal formation's centroid; robot i steers to ``leader + f_i`` (``f_i`` its offset in the
+  goal formation). Near an obstacle (closer than ``rho``) it drops the part of its velocity
+  that heads into the obstacle (it slides along it) and is pushed away by the potential
+  ``k_rep (1 / (d - d_m) - 1 / (rho - d_m))`` (Khatib, IJRR 1986); the floor and ceiling push
+  back inside ``bounds_margin``; the goal part is scaled by ``(lambda2 - lambda2_min) /
+  lambda_slow`` (in [0.1, 1]), so the fleet slows down as connectivity falls, and the
+  ``gradient`` controller's ascent of ``lambda2`` is added. Its gains were chosen on training
+  seeds of ``RandomForest-v1`` (docs/learning.md).
+
 The velocity command ``v_i`` (m/s) becomes the action of the env's dynamics: ``v / v_max``
 (norm capped at 1) for ``kinematic3d`` (4 values per robot) and planar holonomic robots (3),
 forward speed and a heading-correcting yaw rate for planar differential drive (2).
@@ -35,7 +49,7 @@ import numpy as np
 
 from gcm_env.connectivity import GCMModel
 
-__all__ = ["CONTROLLERS", "GoToGoal", "GradientAscent", "velocity_to_action"]
+__all__ = ["CONTROLLERS", "GoToGoal", "GradientAscent", "PotentialField", "velocity_to_action"]
 
 
 def velocity_to_action(sim: Any, v: np.ndarray) -> np.ndarray:
@@ -112,17 +126,94 @@ class GradientAscent:
     def act(self, obs: np.ndarray) -> np.ndarray:
         sim = self._sim
         q = sim.state.q
-        prm = self._model.params
+        v = _goal_velocity(q, sim.scenario.goal, self.gain, float(sim.dynamics.v_max))
+        v = v + _lambda2_ascent(self._model, q, self.k_lambda)[1]
+        if sim.planar:
+            v[:, 2] = 0.0
+        return velocity_to_action(sim, v)
+
+
+def _lambda2_ascent(model: GCMModel, q: np.ndarray, k_lambda: float) -> tuple[float, np.ndarray]:
+    """``lambda2`` of ``q`` and the ascent velocity ``k (c(lambda2) / c_max) dlambda2/dp``."""
+    prm = model.params
+    lam, grad = model.gradient(q)
+    lam = float(lam)
+    weight = 1.0 if lam < prm.lambda2_min else np.exp(prm.xi * (prm.lambda2_min - lam))
+    return lam, k_lambda * weight * np.nan_to_num(grad)
+
+
+@dataclass
+class PotentialField:
+    """Virtual-leader formation control with obstacle sliding and repulsion (see the module
+    docstring).
+
+    Args:
+        gain: proportional gain toward each robot's target, 1/s.
+        lead: how far ahead of the centroid the virtual leader moves, m.
+        rho: obstacle influence distance, m (robot to obstacle surface).
+        k_rep: repulsion gain, m^2/s.
+        k_lambda: gain of the ``lambda2`` ascent (as in :class:`GradientAscent`).
+        lambda_slow: ``lambda2`` margin over ``lambda2_min`` below which the fleet slows down.
+        bounds_margin: distance to the floor and ceiling below which they push back, m.
+    """
+
+    gain: float = 1.5
+    lead: float = 1.0
+    rho: float = 1.2
+    k_rep: float = 0.06
+    k_lambda: float = 3.0
+    lambda_slow: float = 2.0
+    bounds_margin: float = 0.6
+    name: str = "potential-field"
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Attach to the env just reset and build the GCM model of its (current) scenario."""
+        self._sim = env.unwrapped.sim
+        self._model = GCMModel.from_scenario(self._sim.scenario)
+        goal = self._sim.scenario.goal[:, :3]
+        self._goal_centre = goal.mean(axis=0)
+        self._formation = goal - self._goal_centre
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        sim, model = self._sim, self._model
+        q = sim.state.q
+        p = q[:, :3]
+        prm = model.params
         v_max = float(sim.dynamics.v_max)
-        lam, grad = self._model.gradient(q)
-        lam = float(lam)
-        weight = 1.0 if lam < prm.lambda2_min else np.exp(prm.xi * (prm.lambda2_min - lam))
-        v = _goal_velocity(q, sim.scenario.goal, self.gain, v_max)
-        v = v + self.k_lambda * weight * np.nan_to_num(grad)
+        # 1. the virtual leader and each robot's place behind it
+        centre = p.mean(axis=0)
+        to_goal = self._goal_centre - centre
+        dist = float(np.linalg.norm(to_goal))
+        leader = centre + to_goal / max(dist, 1e-9) * min(self.lead, dist)
+        v = _goal_velocity(q, leader + self._formation, self.gain, v_max)
+        lam = float(sim.state.lambda2)
+        v *= np.clip((lam - prm.lambda2_min) / self.lambda_slow, 0.1, 1.0)
+        # 2. obstacles: slide along (drop the heading-in part) and repulsion
+        if model.field.n_obstacles:
+            d, closest = model.field.point_closest(p)
+            span = self.rho - prm.d_m
+            for i, k in zip(*np.nonzero(d < self.rho), strict=True):  # robot by robot
+                away = p[i] - closest[i, k]
+                away /= max(float(np.linalg.norm(away)), 1e-9)
+                into = float(v[i] @ away)
+                if into < 0.0:
+                    v[i] -= min(1.0, (self.rho - d[i, k]) / span) * into * away
+                gap = max(float(d[i, k]) - prm.d_m, 0.02)
+                v[i] += self.k_rep * (1.0 / gap - 1.0 / span) * away
+        # 3. floor and ceiling, then the connectivity ascent
+        lo, hi = sim.scenario.bounds.lo, sim.scenario.bounds.hi
+        m = self.bounds_margin
+        v[:, 2] += 0.5 * np.maximum(0.0, lo[2] + m - p[:, 2])
+        v[:, 2] -= 0.5 * np.maximum(0.0, p[:, 2] - (hi[2] - m))
+        v = v + _lambda2_ascent(model, q, self.k_lambda)[1]
         if sim.planar:
             v[:, 2] = 0.0
         return velocity_to_action(sim, v)
 
 
 #: The controllers ``gcm evaluate`` knows by name.
-CONTROLLERS = {"go-to-goal": GoToGoal, "gradient": GradientAscent}
+CONTROLLERS = {
+    "go-to-goal": GoToGoal,
+    "gradient": GradientAscent,
+    "potential-field": PotentialField,
+}

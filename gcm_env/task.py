@@ -59,7 +59,7 @@ import numpy as np
 from numba import njit
 
 from gcm_env.scenario import Scenario
-from gcm_env.world import WorldState
+from gcm_env.world import RAY_PATTERNS, WorldState
 
 __all__ = [
     "CAUSES",
@@ -273,6 +273,11 @@ class TaskConfig:
             ``lambda2 < lambda2_min``.
         ray_range: range cap of the range sensor, m; readings are divided by it.
         rays_see_bounds: whether the range sensor also sees the walls of the bounds box.
+        rays: the range sensor's directions, a name of :data:`gcm_env.world.RAY_PATTERNS`:
+            ``"cube"`` (default: the 6 axes and 8 cube diagonals, 14 readings per robot) or
+            ``"ring"`` (a lidar-like pattern of 34: 16 horizontal, 8 tilted up, 8 down, up and
+            down; :func:`gcm_env.world.ring_ray_directions`). It sets the ``rays`` slices of
+            the observations, so a policy runs only with the pattern it was trained on.
         neighbour_range: radius within which a robot observes another (per-robot observations),
             m; None means the scenario's communication range ``D``.
         progress_scale: ``"metre"`` (v0: reward per metre) or ``"start_distance"`` (v1: per
@@ -301,6 +306,7 @@ class TaskConfig:
     terminate_on_low_lambda2: bool = False
     ray_range: float = 2.0
     rays_see_bounds: bool = True
+    rays: str = "cube"
     neighbour_range: float | None = None
     progress_scale: str = "metre"
     horizon: int | None = None
@@ -356,6 +362,10 @@ class TaskConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"TaskConfig.{name} must be finite and > 0, got {v!r}")
+        if self.rays not in RAY_PATTERNS:
+            raise ValueError(
+                f"TaskConfig.rays must be one of {sorted(RAY_PATTERNS)}, got {self.rays!r}"
+            )
         r = self.neighbour_range
         if r is not None and not (np.isfinite(r) and r > 0):
             raise ValueError(f"TaskConfig.neighbour_range must be > 0 or None, got {r!r}")

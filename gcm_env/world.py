@@ -26,7 +26,7 @@ from gcm_env.dynamics.base import Dynamics
 from gcm_env.geometry import ObstacleField
 from gcm_env.scenario import Scenario
 
-__all__ = ["World", "WorldState", "default_ray_directions"]
+__all__ = ["RAY_PATTERNS", "World", "WorldState", "default_ray_directions", "ring_ray_directions"]
 
 
 @njit(cache=True, nogil=True)
@@ -81,6 +81,38 @@ def default_ray_directions() -> np.ndarray:
         dtype=float,
     )
     return np.concatenate([axes, diag])
+
+
+def ring_ray_directions(n_azimuth: int = 16, tilt_deg: float = 35.0) -> np.ndarray:
+    """A lidar-like pattern: ``n_azimuth`` horizontal directions, half as many tilted up and
+    half as many tilted down by ``tilt_deg``, then straight up and down.
+
+    With the default 16 azimuths (22.5 degrees apart) a 0.5 m wide trunk 1.2 m away always
+    falls on a horizontal ray; the 14 rays of :func:`default_ray_directions` miss it at 32 of
+    72 bearings (tests/test_world.py).
+
+    Returns:
+        (2 n_azimuth + 2, 3) unit vectors (34 by default), world frame: the horizontal ring
+        from +x counter-clockwise, the upper ring, the lower ring (their azimuths every second
+        one of the horizontal ring), +z, -z.
+    """
+    if int(n_azimuth) < 2 or int(n_azimuth) % 2:
+        raise ValueError(f"n_azimuth must be an even integer >= 2, got {n_azimuth!r}")
+    az = 2.0 * math.pi * np.arange(int(n_azimuth)) / int(n_azimuth)
+    tilt = math.radians(float(tilt_deg))
+    rings = [np.stack([np.cos(az), np.sin(az), np.zeros_like(az)], axis=1)]
+    for sign in (1.0, -1.0):
+        a = az[::2]
+        c = math.cos(tilt)
+        rings.append(
+            np.stack([c * np.cos(a), c * np.sin(a), np.full_like(a, sign * math.sin(tilt))], 1)
+        )
+    rings.append(np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]))
+    return np.concatenate(rings)
+
+
+#: The range-sensor patterns a :class:`~gcm_env.task.TaskConfig` can name (``rays=``).
+RAY_PATTERNS = {"cube": default_ray_directions, "ring": ring_ray_directions}
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""The go-to-goal and gradient controllers: actions in range on every dynamics, the behaviour."""
+"""The go-to-goal, gradient and potential-field controllers: actions in range on every dynamics,
+the behaviour."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 
 import gcm_env  # noqa: F401
-from baselines.controllers import CONTROLLERS, GoToGoal, GradientAscent
+from baselines.controllers import CONTROLLERS, GoToGoal, GradientAscent, PotentialField
 from gcm_env.connectivity import GCMModel
 
 IDS = ["gcm_env/Academic-v0", "gcm_env/PlanarAcademic-v0", "gcm_env/PlanarAcademicDiffDrive-v0"]
@@ -67,3 +68,25 @@ def test_gradient_keeps_more_connectivity_than_go_to_goal():
             done = terminated or truncated
         mins[policy.name] = min(lams)
     assert mins["gradient"] > mins["go-to-goal"]
+
+
+def test_potential_field_crosses_random_forests_where_go_to_goal_crashes():
+    """On generated forests (training seeds) the reactive formation controller reaches the goal
+    with connectivity where flying straight hits a tree; it is deterministic."""
+    env = gym.make("gcm_env/RandomForest-v1", start_noise=0.1)
+    results = {}
+    for policy in (GoToGoal(), PotentialField(), PotentialField()):
+        causes = []
+        for seed in (1500000, 1500001, 1500002):
+            obs, _ = env.reset(seed=seed)
+            policy.reset(env, seed)
+            done, steps = False, 0
+            while not done:
+                obs, _, terminated, truncated, info = env.step(policy.act(obs))
+                done, steps = terminated or truncated, steps + 1
+            causes.append((info["termination_cause"], steps))
+        results.setdefault(policy.name, []).append(causes)
+    assert [c for c, _ in results["go-to-goal"][0]].count("obstacle") >= 2
+    first, again = results["potential-field"]
+    assert first == again
+    assert [c for c, _ in first].count("success") >= 2

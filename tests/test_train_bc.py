@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import gcm_env  # noqa: F401
-from baselines.controllers import GoToGoal
+from baselines.controllers import GoToGoal, PotentialField
 
 pytest.importorskip("torch")
 minari = pytest.importorskip("minari")
@@ -168,3 +168,34 @@ def test_dagger_adds_the_clones_states_labelled_by_the_expert(dataset, tmp_path,
     assert rounds[1]["samples"] == rounds[0]["samples"] + per_row * rounds[1]["clone_steps"]
     curve = json.loads((tmp_path / view / "curve.json").read_text())
     assert [p["epoch"] for p in curve] == [1, 2, 3] and curve[-1]["samples"] == summary["samples"]
+
+
+@pytest.mark.parametrize("view", ["central", "per_robot"])
+def test_a_controller_teacher_without_a_dataset(tmp_path, view):
+    """--dataset '' --teacher potential-field: the teacher drives the first episodes, then labels
+    the clone's states; the teacher's actions are exactly its labels."""
+    sys.path.insert(0, str(ROOT))
+    from train.bc import Args, teacher_dataset, train_one
+    from train.common import training_seed
+
+    kw = "{max_episode_steps: 15}"
+    args = Args(
+        dataset="", teacher="potential-field", teacher_episodes=2, eval_env=ENV_ID, view=view,
+        eval_env_kwargs=kw, epochs=1, batch_size=8, hidden=(8,), eval_episodes=1,
+        dagger_rounds=1, dagger_episodes=1, dagger_epochs=1, out=str(tmp_path / view),
+    )  # fmt: skip
+    data = teacher_dataset(args, ENV_ID, {"max_episode_steps": 15})
+    n = data["n_robots"]
+    rows = 2 * 15 * (n if view == "per_robot" else 1)  # Open: 15 steps, no early end
+    assert len(data["obs"]) == len(data["act"]) == len(data["episode"]) == rows
+    env = gym.make(ENV_ID, max_episode_steps=15)
+    pf = PotentialField()
+    obs, _ = env.reset(seed=training_seed(args.seed, 0))
+    pf.reset(env, 0)
+    first = pf.act(obs)
+    got = data["act"][0] if view == "central" else data["act"][:n].reshape(-1)
+    np.testing.assert_allclose(got, first, atol=1e-6)
+    summary = train_one(args)
+    assert summary["teacher"] == "potential-field" and summary["dagger"][0]["clone_steps"] >= 1
+    with pytest.raises(ValueError, match="--teacher"):
+        train_one(Args(dataset="", teacher="expert", out=str(tmp_path / "bad")))

@@ -108,3 +108,47 @@ def test_flags_are_the_models_zeros_of_alpha():
     valid = [w.is_admissible(x) for x in q]
     explained = [w.explain_invalid(x) is None for x in q]
     assert valid == explained and 0 < sum(valid) < len(valid)
+
+
+def test_ring_pattern_sees_a_trunk_at_every_bearing():
+    """34 unit rays; a 0.5 m wide vertical trunk 1.2 m away, at any bearing, is hit by one of
+    them (the cube pattern misses it at 32 of 72 bearings)."""
+    from gcm_env.geometry import ObstacleField
+    from gcm_env.scenario import Cylinder
+    from gcm_env.world import ring_ray_directions
+
+    d = ring_ray_directions()
+    assert d.shape == (34, 3)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert np.count_nonzero(np.abs(d[:, 2]) < 1e-12) == 16
+    misses = {"ring": 0, "cube": 0}
+    for bearing in np.linspace(0, 2 * np.pi, 73)[:-1]:
+        c = np.array([1.2 * np.cos(bearing), 1.2 * np.sin(bearing), 0.0])
+        field = ObstacleField((Cylinder(center=c, radius=0.25, height=4.0),))
+        for name, dirs in (("ring", d), ("cube", default_ray_directions())):
+            hits = field.ray_distances(np.zeros(3), dirs, 2.0)
+            misses[name] += bool(hits.min() >= 2.0)
+    assert misses["ring"] == 0 and misses["cube"] >= 24  # 32 of 72 bearings
+
+
+def test_ray_pattern_option_sets_every_adapters_observation():
+    import gymnasium as gym
+    import pytest
+
+    import gcm_env  # noqa: F401
+    from gcm_env.envs.parallel_env import parallel_env
+    from gcm_env.envs.vector_env import GCMVectorEnv
+    from gcm_env.task import TaskConfig
+
+    ring = {"rays": "ring"}
+    single = gym.make("gcm_env/Academic-v1", task_config=ring)
+    obs, _ = single.reset(seed=0)
+    task = single.unwrapped.sim.task
+    n = task.n_robots
+    assert task.n_rays == 34 and obs.shape == (129 + 20 * n,) == single.observation_space.shape
+    vec = GCMVectorEnv(2, task_config=ring, task_version=1, max_episode_steps=1000)
+    np.testing.assert_array_equal(vec.reset(seed=0)[0][0], obs)
+    per, _ = parallel_env(scenario="academic", task_config=ring, task_version=1).reset(seed=0)
+    assert per["robot_0"].shape == (task.agent_obs_dim,) and task.agent_obs_dim == 42 + 20
+    with pytest.raises(ValueError, match="TaskConfig.rays"):
+        TaskConfig(rays="lidar")

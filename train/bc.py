@@ -22,6 +22,16 @@ expert's action is a function of the state: record the dataset with ``gcm demos 
 clock=progress`` (and, on a fixed scenario, ``--expert reference=shared``: one plan for every
 episode; see ``baselines/expert.py``).
 
+``--teacher potential-field`` (any controller of :mod:`baselines.controllers`) labels the
+DAgger states with that controller instead of the planner expert, and with ``--dataset ''``
+the first data are ``--teacher-episodes`` episodes it drives itself in ``--eval-env``: a cheap
+privileged teacher (it reads the exact obstacles; the clone sees only its observation) whose
+action is a function of the state, so labels cost microseconds, not a plan::
+
+    python train/bc.py --dataset '' --teacher potential-field --teacher-episodes 300 \
+        --eval-env gcm_env/RandomForest-v1 --eval-env-kwargs '{start_noise: 0.1}' \
+        --dagger-rounds 8 --dagger-episodes 60 --dagger-epochs 8 --out runs/bc_pf_rf
+
 Loss: mean squared error between the network's output and the expert's action (both in
 [-1, 1]), Adam, minibatches drawn from a ``numpy.random.Generator`` seeded by ``--seed``; a
 tenth of the episodes (at least one) is held out for a validation loss. Outputs under
@@ -99,6 +109,12 @@ class Args:
     """epochs of each DAgger refit"""
     dagger_replan: bool = False
     """DAgger's expert replans from a state past its replan error (else it steers back)"""
+    teacher: str = "expert"
+    """who labels the DAgger states: expert (the dataset's planner expert) or a controller of
+    baselines.controllers (e.g. potential-field, a privileged reactive teacher)"""
+    teacher_episodes: int = 0
+    """with --dataset '': the first data are this many episodes driven by the teacher in
+    --eval-env (training seeds)"""
 
 
 # ----------------------------------------------------------------------------- data
@@ -161,48 +177,102 @@ def _dataset_expert(folder: Path) -> dict:
     return dict(meta.get("gcm_env", {}).get("expert", {}))
 
 
-def dagger_data(
-    net, view: str, env_id: str, env_kwargs: dict, expert: dict, seeds, replan: bool = False
-) -> tuple:
-    """DAgger's new data: the states the clone visits, labelled with the expert's actions.
+def make_teacher(teacher: str, expert: dict):
+    """The labeller: the planner expert with the dataset's settings, or a named controller."""
+    from baselines.controllers import CONTROLLERS
 
-    The clone acts; the expert (``ExpertConfig.from_dict(expert)``, reset on each episode like
-    the demonstrations) labels every state with ``act(obs, replan)``. Returns
-    ``(x, y, stats)`` as float32 tensors in the view's layout.
+    if teacher == "expert":
+        from baselines.expert import ExpertConfig, ExpertPolicy
+
+        return ExpertPolicy(ExpertConfig.from_dict(expert))
+    if teacher not in CONTROLLERS:
+        known = ["expert", *sorted(CONTROLLERS)]
+        raise ValueError(f"--teacher must be one of {known}, got {teacher!r}")
+    return CONTROLLERS[teacher]()
+
+
+def dagger_data(
+    net,
+    view: str,
+    env_id: str,
+    env_kwargs: dict,
+    expert: dict,
+    seeds,
+    replan: bool = False,
+    teacher: str = "expert",
+) -> tuple:
+    """DAgger's new data: the states the clone visits, labelled with the teacher's actions.
+
+    The clone acts (or, with ``net=None``, the teacher itself: plain demonstrations); the
+    teacher (:func:`make_teacher`, reset on each episode like the demonstrations) labels every
+    state, the expert with ``act(obs, replan)``. Returns ``(x, y, stats)`` as float32 tensors
+    in the view's layout.
     """
     import gymnasium as gym
     import torch
 
     import gcm_env  # noqa: F401 - registers the ids
-    from baselines.expert import ExpertConfig, ExpertPolicy
 
-    teacher = ExpertPolicy(ExpertConfig.from_dict(expert))
+    labeller = make_teacher(teacher, expert)
     env = gym.make(env_id, **env_kwargs)
-    xs, ys, wins, steps = [], [], 0, 0
-    net.eval()
+    xs, ys, wins, steps, lengths = [], [], 0, 0, []
+    if net is not None:
+        net.eval()
     for seed in seeds:
         obs, _ = env.reset(seed=int(seed))
-        teacher.reset(env, int(seed))
+        labeller.reset(env, int(seed))
         sim = env.unwrapped.sim
         done, info = False, {}
         while not done:
-            label = teacher.act(obs, replan=replan)
+            label = labeller.act(obs, replan=replan) if teacher == "expert" else labeller.act(obs)
             x = obs if view == "central" else sim.task.observe_agents(sim.state)
             x = np.asarray(x, dtype=np.float32)
-            with torch.no_grad():
-                xt = torch.from_numpy(x)
-                a = net(xt[None])[0] if view == "central" else net(xt)
+            if net is None:
+                a = label
+            else:
+                with torch.no_grad():
+                    xt = torch.from_numpy(x)
+                    a = (net(xt[None])[0] if view == "central" else net(xt)).numpy()
             xs.append(x if view == "central" else x.reshape(sim.n_robots, -1))
             ys.append(label if view == "central" else label.reshape(sim.n_robots, -1))
-            obs, _, terminated, truncated, info = env.step(a.numpy().reshape(-1))
+            obs, _, terminated, truncated, info = env.step(np.asarray(a).reshape(-1))
             done = terminated or truncated
             steps += 1
         wins += bool(info.get("is_success"))
+        lengths.append(steps - sum(lengths))
     env.close()
     stack = np.stack if view == "central" else np.concatenate
     x_new = torch.from_numpy(stack(xs).astype(np.float32))
     y_new = torch.from_numpy(stack(ys).astype(np.float32))
-    return x_new, y_new, {"clone_success": wins / len(seeds), "clone_steps": steps}
+    who = "clone" if net is not None else "teacher"
+    stats = {f"{who}_success": wins / len(seeds), f"{who}_steps": steps, "lengths": lengths}
+    return x_new, y_new, stats
+
+
+def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
+    """``--dataset ''``: the first data, ``--teacher-episodes`` episodes the teacher drives
+    (training seeds), in :func:`load_dataset`'s layout."""
+    if args.teacher == "expert" or args.teacher_episodes < 1 or not env_id:
+        raise ValueError(
+            "--dataset '' needs --teacher CONTROLLER, --teacher-episodes >= 1 and --eval-env"
+        )
+    import gymnasium as gym
+
+    import gcm_env  # noqa: F401 - registers the ids
+
+    seeds = [training_seed(args.seed, e) for e in range(args.teacher_episodes)]
+    x, y, stats = dagger_data(None, args.view, env_id, env_kwargs, {}, seeds, teacher=args.teacher)
+    episode = np.repeat(np.arange(len(seeds)), stats.pop("lengths"))
+    n_robots = gym.make(env_id, **env_kwargs).unwrapped.sim.n_robots
+    return {
+        "obs": x.numpy(),
+        "act": y.numpy(),
+        "episode": np.repeat(episode, n_robots) if args.view == "per_robot" else episode,
+        "n_robots": n_robots,
+        "env_id": env_id,
+        "expert": {},
+        "teacher_success": stats["teacher_success"],
+    }
 
 
 def _dataset_env(folder: Path) -> str:
@@ -237,8 +307,14 @@ def train_one(args: Args) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "args.json", {**asdict(args), "command": command_line()})
 
-    # 1. data, split by episode
-    data = load_dataset(args.dataset, args.view)
+    # 1. data (the dataset, or the teacher's own episodes), split by episode
+    eval_kwargs = yaml.safe_load(args.eval_env_kwargs) or {}
+    if not isinstance(eval_kwargs, dict):
+        raise ValueError(f"--eval-env-kwargs must be a YAML mapping, got {args.eval_env_kwargs!r}")
+    if args.dataset:
+        data = load_dataset(args.dataset, args.view)
+    else:
+        data = teacher_dataset(args, args.eval_env, eval_kwargs)
     n_eps = int(data["episode"].max()) + 1
     n_val = max(1, round(args.val_fraction * n_eps)) if n_eps > 1 else 0
     val_eps = rng.choice(n_eps, n_val, replace=False)
@@ -246,9 +322,6 @@ def train_one(args: Args) -> dict:
     x_tr, y_tr = torch.from_numpy(data["obs"][~is_val]), torch.from_numpy(data["act"][~is_val])
     x_va, y_va = torch.from_numpy(data["obs"][is_val]), torch.from_numpy(data["act"][is_val])
     eval_env = args.eval_env or data["env_id"]
-    eval_kwargs = yaml.safe_load(args.eval_env_kwargs) or {}
-    if not isinstance(eval_kwargs, dict):
-        raise ValueError(f"--eval-env-kwargs must be a YAML mapping, got {args.eval_env_kwargs!r}")
 
     # 2. network and optimiser
     net = make_net(args, x_tr.shape[1], y_tr.shape[1], data["n_robots"])
@@ -257,7 +330,7 @@ def train_one(args: Args) -> dict:
         "view": args.view,
         "method": f"bc-{args.view}",
         "env_id": eval_env,
-        "dataset": args.dataset,
+        "dataset": args.dataset or f"{args.teacher} x {args.teacher_episodes} episodes",
         "seed": args.seed,
         "command": command_line(),
     }
@@ -309,8 +382,16 @@ def train_one(args: Args) -> dict:
     for r in range(args.dagger_rounds):
         seeds = [training_seed(args.seed, 1000 * (r + 1) + e) for e in range(args.dagger_episodes)]
         x_new, y_new, stats = dagger_data(
-            net, args.view, eval_env, eval_kwargs, data["expert"], seeds, args.dagger_replan
+            net,
+            args.view,
+            eval_env,
+            eval_kwargs,
+            data["expert"],
+            seeds,
+            args.dagger_replan,
+            args.teacher,
         )
+        stats.pop("lengths")
         x_tr, y_tr = torch.cat([x_tr, x_new]), torch.cat([y_tr, y_new])
         dagger.append({"round": r + 1, **stats, "samples": len(x_tr)})
         writer.add_scalar("dagger/clone_success", stats["clone_success"], r + 1)
@@ -329,6 +410,8 @@ def train_one(args: Args) -> dict:
         "train_s": train_s,
         "epochs": total_epochs,
         "dagger": dagger,
+        "teacher": args.teacher,
+        "teacher_success": data.get("teacher_success"),
         "samples": len(x_tr),
         "best_val_loss": best,
         "eval_env": eval_env,

@@ -20,7 +20,7 @@ from gcm_env.dynamics.base import check_action
 from gcm_env.envs.curriculum import StartCurriculum
 from gcm_env.scenario import Scenario, load_scenario
 from gcm_env.task import EpisodeTrack, Outcome, Task, TaskConfig, sample_start
-from gcm_env.world import World, WorldState, default_ray_directions
+from gcm_env.world import RAY_PATTERNS, World, WorldState
 
 __all__ = [
     "DYNAMICS",
@@ -258,8 +258,9 @@ def make_dynamics(
 def make_world_task(
     scenario: Scenario, dynamics: Any, task_config: TaskConfig, v_max: float
 ) -> tuple[World, Task]:
-    """The world (with the default range sensor) and the task of ``dynamics`` on ``scenario``."""
-    rays = default_ray_directions()
+    """The world (with the range sensor ``task_config.rays`` names) and the task of
+    ``dynamics`` on ``scenario``."""
+    rays = RAY_PATTERNS[task_config.rays]()
     world = World(
         scenario,
         dynamics,
