@@ -109,7 +109,23 @@ class SavedPolicy:
         torch.set_num_threads(1)  # one small network: threads cost more than they give
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
-        self._sim = env.unwrapped.sim
+        from baselines.policy_nets import NEIGHBOUR_SLOT
+
+        self._sim = sim = env.unwrapped.sim
+        task = sim.task
+        if self.view == "central":
+            want, got = self.meta["config"].get("obs_dim"), task.obs_dim
+        else:
+            want = self.meta["config"].get("own_dim")
+            got = task.agent_obs_dim - NEIGHBOUR_SLOT * (task.n_robots - 1)  # its own features
+        if want is not None and want != got:
+            trained = self.meta.get("env_kwargs")
+            hint = f"; it was trained with env kwargs {trained}" if trained else ""
+            raise ValueError(
+                f"{self.path}: the network reads {want} observation features but this env gives "
+                f"{got} ({task.n_rays} rays per robot, TaskConfig.rays={task.config.rays!r})"
+                f"{hint}"
+            )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.view == "per_robot":

@@ -112,6 +112,25 @@ def test_saved_per_robot_policy_runs_on_any_fleet_size(tmp_path):
     assert out["episodes"][0]["steps"] > 0
 
 
+@pytest.mark.parametrize("view", ["central", "per_robot"])
+def test_saved_policy_refuses_an_env_with_another_sensor(tmp_path, view):
+    """A network trained on the 14-ray sensor is not run on the 34-ray one (or back)."""
+    pytest.importorskip("torch")
+    from baselines.evaluate import SavedPolicy
+    from baselines.policy_nets import CentralMLP, PerRobotNet, save_policy_file
+
+    if view == "central":
+        net = CentralMLP(129, 16, (8,))
+    else:
+        net = PerRobotNet(11 + 14 + 2, 4, (8,), 4)
+    meta = {"view": view, "env_kwargs": {"start_noise": 0.1}}
+    save_policy_file(tmp_path / "policy.pt", net, meta)
+    policy = SavedPolicy(tmp_path)
+    assert evaluate(policy, "gcm_env/Academic-v1", [1], {"max_episode_steps": 3})["episodes"]
+    with pytest.raises(ValueError, match=r"reads \d+ observation features .*rays='ring'.*trained"):
+        evaluate(policy, "gcm_env/Academic-v1", [1], {"task_config": {"rays": "ring"}})
+
+
 def test_not_a_policy_file(tmp_path):
     from baselines.evaluate import SavedPolicy
 

@@ -330,6 +330,7 @@ def train_one(args: Args) -> dict:
         "view": args.view,
         "method": f"bc-{args.view}",
         "env_id": eval_env,
+        "env_kwargs": eval_kwargs,
         "dataset": args.dataset or f"{args.teacher} x {args.teacher_episodes} episodes",
         "seed": args.seed,
         "command": command_line(),
