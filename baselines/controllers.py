@@ -1,5 +1,6 @@
 """Hand-written fleet controllers: ``go-to-goal``, ``gradient`` (connectivity maintenance) and
-``potential-field`` (reactive formation control).
+``potential-field`` (reactive formation control) and ``predictive-field`` (the same behind a
+sampling-based safety filter).
 
 Both follow the policy protocol of :mod:`baselines.evaluate` (the planner expert's shape):
 ``policy.reset(env, seed)`` right after ``env.reset(seed=seed)``, then ``policy.act(obs)`` each
@@ -35,6 +36,15 @@ expert), so they work for any scenario, fleet size and dynamics the env supports
   ``gradient`` controller's ascent of ``lambda2`` is added. Its gains were chosen on training
   seeds of ``RandomForest-v1`` (docs/learning.md).
 
+* :class:`PredictiveField`: the potential field behind a sampling-based safety filter, the
+  stronger teacher. Each step it predicts the fleet ``horizon`` steps ahead under the field's
+  command held constant; when some predicted configuration breaks a hard requirement or has
+  ``lambda2 < lambda2_min``, it predicts ``candidates`` alternatives as well (the command
+  halved, zero, and Gaussian perturbations of it drawn from a generator seeded at reset) and
+  takes the one whose first bad step is latest, then whose fleet ends nearest the goal. The
+  prediction is exact for ``kinematic3d`` (its own integrator); for the planar drives it is
+  the same bounded-acceleration tracking without pymunk's contacts.
+
 The velocity command ``v_i`` (m/s) becomes the action of the env's dynamics: ``v / v_max``
 (norm capped at 1) for ``kinematic3d`` (4 values per robot) and planar holonomic robots (3),
 forward speed and a heading-correcting yaw rate for planar differential drive (2).
@@ -49,7 +59,14 @@ import numpy as np
 
 from gcm_env.connectivity import GCMModel
 
-__all__ = ["CONTROLLERS", "GoToGoal", "GradientAscent", "PotentialField", "velocity_to_action"]
+__all__ = [
+    "CONTROLLERS",
+    "GoToGoal",
+    "GradientAscent",
+    "PotentialField",
+    "PredictiveField",
+    "velocity_to_action",
+]
 
 
 def velocity_to_action(sim: Any, v: np.ndarray) -> np.ndarray:
@@ -211,9 +228,104 @@ class PotentialField:
         return velocity_to_action(sim, v)
 
 
+@dataclass
+class PredictiveField(PotentialField):
+    """:class:`PotentialField` behind a sampling-based safety filter (module docstring).
+
+    Args (beyond :class:`PotentialField`'s):
+        horizon: prediction steps (of the env's ``dt``).
+        candidates: random alternatives predicted when the field's command is unsafe.
+        sigma: standard deviation of their perturbation, in action units.
+    """
+
+    horizon: int = 8
+    candidates: int = 64
+    sigma: float = 0.8
+    name: str = "predictive-field"
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        super().reset(env, seed)
+        self._rng = np.random.default_rng(0 if seed is None else seed)
+        dyn = self._sim.dynamics
+        # the command components that steer (kinematic3d and holonomic: not the yaw rate)
+        self._steer = slice(0, 3) if dyn.action_dim == 4 else slice(0, 2)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        n = self._sim.n_robots
+        nominal = super().act(obs).reshape(n, -1).astype(np.float64)
+        first, _ = self._predict(nominal[None])
+        if first[0] > self.horizon:
+            return nominal.astype(np.float32).reshape(-1)
+        noise = np.zeros((self.candidates,) + nominal.shape)
+        noise[..., self._steer] = self._rng.normal(
+            0.0, self.sigma, (self.candidates, n, self._steer.stop)
+        )
+        options = np.concatenate(
+            [nominal[None], 0.5 * nominal[None], 0.0 * nominal[None], nominal[None] + noise]
+        )
+        options = np.clip(options, -1.0, 1.0)
+        first, dist = self._predict(options)
+        best = int(np.lexsort((dist, -first))[0])  # latest first bad step, then nearest
+        return options[best].astype(np.float32).reshape(-1)
+
+    def _predict(self, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For K constant commands (K, N, A): the first predicted step that breaks a hard
+        requirement or has ``lambda2 < lambda2_min`` (``horizon + 1``: none), and the distance
+        of the fleet's final centroid to the goal's, each (K,)."""
+        model = self._model
+        path = _predict_configs(self._sim, commands, self.horizon)  # (K, H, N, 4)
+        lam, _, _ = model.evaluate_state(path)
+        obstacle, robot, outside = model.violations(path)
+        bad = obstacle.any(-1) | robot.any(-1) | outside.any(-1)
+        bad |= lam < model.params.lambda2_min
+        first = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, self.horizon + 1)
+        centre = path[:, -1, :, :3].mean(axis=1)
+        return first, np.linalg.norm(centre - self._goal_centre, axis=-1)
+
+
+def _predict_configs(sim: Any, commands: np.ndarray, horizon: int) -> np.ndarray:
+    """Configurations (K, H, N, 4) of the fleet under K constant commands (K, N, A).
+
+    Every drive tracks its velocity set point under an acceleration bound, from the fleet's
+    current velocity, as ``kinematic3d``'s integrator does (exactly, for ``kinematic3d``). The
+    planar drives' set point is the commanded world-frame velocity (holonomic) or the forward
+    speed along the predicted heading (diff drive); contacts are ignored.
+    """
+    from gcm_env.dynamics.kinematic3d import _integrate_kernel
+
+    dyn = sim.dynamics
+    k, n, a_dim = commands.shape
+    q = np.repeat(sim.state.q[None], k, axis=0).reshape(-1, 4)
+    v = np.repeat(np.asarray(dyn.velocity, dtype=np.float64)[None], k, axis=0).reshape(-1, 3)
+    w = np.repeat(np.asarray(dyn.yaw_rate, dtype=np.float64)[None], k, axis=0).reshape(-1)
+    c = np.ascontiguousarray(commands.reshape(-1, a_dim), dtype=np.float64)
+    out = np.empty((k, horizon, n, 4))
+    if a_dim == 4:  # kinematic3d: its own step
+        for t in range(horizon):
+            _integrate_kernel(q, v, w, c, *dyn._kernel_args)
+            out[:, t] = q.reshape(k, n, 4)
+        return out
+    dt = float(dyn.dt)
+    limits = (dt, float(dyn.v_max), dyn.a_max * dt, float(dyn.yaw_rate_max), dyn.yaw_accel_max * dt)
+    a = np.zeros((len(c), 4))
+    for t in range(horizon):
+        if a_dim == 3:  # holonomic: (vx, vy, yaw rate)
+            a[:, 0], a[:, 1], a[:, 3] = c[:, 0], c[:, 1], c[:, 2]
+        else:  # diff drive: (forward speed, yaw rate)
+            a[:, 0], a[:, 1], a[:, 3] = (
+                c[:, 0] * np.cos(q[:, 3]),
+                c[:, 0] * np.sin(q[:, 3]),
+                c[:, 1],
+            )
+        _integrate_kernel(q, v, w, a, *limits)
+        out[:, t] = q.reshape(k, n, 4)
+    return out
+
+
 #: The controllers ``gcm evaluate`` knows by name.
 CONTROLLERS = {
     "go-to-goal": GoToGoal,
     "gradient": GradientAscent,
     "potential-field": PotentialField,
+    "predictive-field": PredictiveField,
 }

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 import gcm_env  # noqa: F401
-from baselines.controllers import CONTROLLERS, GoToGoal, GradientAscent, PotentialField
+from baselines.controllers import (
+    CONTROLLERS,
+    GoToGoal,
+    GradientAscent,
+    PotentialField,
+    PredictiveField,
+)
 from gcm_env.connectivity import GCMModel
 
 IDS = ["gcm_env/Academic-v0", "gcm_env/PlanarAcademic-v0", "gcm_env/PlanarAcademicDiffDrive-v0"]
@@ -90,3 +96,41 @@ def test_potential_field_crosses_random_forests_where_go_to_goal_crashes():
     first, again = results["potential-field"]
     assert first == again
     assert [c for c, _ in first].count("success") >= 2
+
+
+def test_predictive_field_saves_the_episodes_the_field_loses():
+    """Training seeds on which the potential field hits a tree or a robot, or loses
+    connectivity: its safety-filtered form succeeds (deterministically)."""
+    env = gym.make("gcm_env/RandomForest-v1", start_noise=0.1)
+    for seed, field_cause in ((300039, "obstacle"), (300048, "robot_collision")):
+        causes = []
+        for policy in (PotentialField(), PredictiveField()):
+            obs, _ = env.reset(seed=seed)
+            policy.reset(env, seed)
+            done = False
+            while not done:
+                obs, _, terminated, truncated, info = env.step(policy.act(obs))
+                done = terminated or truncated
+            causes.append(info["termination_cause"])
+        assert causes == [field_cause, "success"], seed
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_prediction_of_one_step_matches_the_env(env_id):
+    """The filter's prediction of one step under a command is the env's own next state
+    (exact for kinematic3d; for the planar drives to pymunk's sub-steps)."""
+    from baselines.controllers import _predict_configs
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    sim = env.unwrapped.sim
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        env.step(a)
+    a = rng.uniform(-0.5, 0.5, env.action_space.shape).astype(np.float32)
+    guess = _predict_configs(sim, a.reshape(1, sim.n_robots, -1).astype(np.float64), 1)[0, 0]
+    env.step(a)
+    tol = 1e-12 if "Planar" not in env_id else 5e-3  # pymunk: sub-steps, contacts
+    np.testing.assert_allclose(guess[:, :2], sim.state.q[:, :2], atol=tol)
+    np.testing.assert_allclose(guess[:, 3], sim.state.q[:, 3], atol=max(tol, 1e-9))
