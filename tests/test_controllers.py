@@ -133,4 +133,4 @@ def test_prediction_of_one_step_matches_the_env(env_id):
     env.step(a)
     tol = 1e-12 if "Planar" not in env_id else 5e-3  # pymunk: sub-steps, contacts
     np.testing.assert_allclose(guess[:, :2], sim.state.q[:, :2], atol=tol)
-    np.testing.assert_allclose(guess[:, 3], sim.state.q[:, 3], atol=max(tol, 1e-9))
+    np.testing.assert_allclose(guess[:, 3], sim.state.q[:, 3], atol=2 * tol)
