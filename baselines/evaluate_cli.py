@@ -1,7 +1,8 @@
 """``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
-  [--video OUT.mp4] [-q]``. POLICY is ``expert``, ``go-to-goal``, ``gradient`` or a policy saved
+  [--video OUT.mp4] [-q]``. POLICY is ``expert``, a controller (``go-to-goal``, ``gradient``,
+  ``potential-field``, ``predictive-field``) or a policy saved
   by ``train/`` (``models/NAME`` or its ``policy.pt``). ``--seeds`` takes ``A-B`` (inclusive),
   a comma list, or both (``1,5,10-19``). ``--env-kwarg`` values are read as YAML
   (``start_noise=0.1``, ``scenario=my.yaml``, ``task_config={terminate_on_low_lambda2: true}``).
@@ -73,7 +74,8 @@ def add_evaluate_command(sub: Any) -> None:
     p.add_argument(
         "policy",
         metavar="POLICY",
-        help="expert, go-to-goal, gradient, or a policy saved by train/ (folder or policy.pt)",
+        help="expert, go-to-goal, gradient, potential-field, predictive-field, or a policy saved "
+        "by train/ (folder or policy.pt)",
     )
     p.add_argument("--env", required=True, metavar="ENV_ID", help="registered id, gcm_env/...")
     p.add_argument(
