@@ -3,7 +3,8 @@
 A *policy* is any object with ``reset(env, seed)`` (called right after
 ``env.reset(seed=seed)``; a privileged policy may read ``env.unwrapped``) and
 ``act(obs) -> action``. :func:`make_policy` builds one from a name (``expert`` or a controller
-of :mod:`baselines.controllers`) or from the path of a policy saved by ``train/`` (:class:`SavedPolicy`).
+of :mod:`baselines.controllers`) or from the path of a policy saved by ``train/``
+(:class:`SavedPolicy`).
 
 :func:`evaluate` runs one episode per seed, each reset with that seed, and returns the rows and
 the summary of the ``gcm evaluate`` contract (``shared/spec/interfaces.md``). ``compute_s`` is
