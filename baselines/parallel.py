@@ -13,7 +13,9 @@ task's index::
 ``fn`` must be a picklable top-level function of one argument (a task). Local processes are
 started with the ``forkserver`` context where the platform has it (``spawn`` elsewhere): no
 fork of a parent that holds threads or a Ray connection. Ctrl-C (KeyboardInterrupt in the
-caller) or closing the iterator early kills every running task and leaves no process behind.
+caller) or closing the iterator early kills every running task and leaves no process behind;
+a worker whose parent is killed outright (``kill``: no clean-up runs) ends itself as soon as
+the parent's sentinel pipe closes.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -86,10 +89,21 @@ def restart_clock() -> None:
         _CONN.send(("clock", None))
 
 
+def _exit_with_parent(sentinel: Any, exit_: Callable[[int], Any] = os._exit) -> None:
+    """A worker's watchdog: end the process once its parent is gone (``sentinel``, the parent's
+    end of a pipe, then reads EOF). A parent killed by a signal (``kill``, ``pkill -f``) runs
+    no clean-up, and its tasks would run on as orphans."""
+    wait_ready([sentinel])
+    exit_(1)
+
+
 def _child(fn: Callable[[Any], Any], task: Any, conn: Any) -> None:
     global _CONN
     # The parent owns Ctrl-C: it kills the children, so they must not die half-way on their own.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = mp.parent_process()
+    if parent is not None and parent.sentinel is not None:
+        threading.Thread(target=_exit_with_parent, args=(parent.sentinel,), daemon=True).start()
     _CONN = conn
     result = _guarded(fn, task)
     try:

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 import numpy as np
 import pytest
 
-from baselines.parallel import TaskError, TaskTimeout, restart_clock, run_tasks
+from baselines.parallel import TaskError, TaskTimeout, _exit_with_parent, restart_clock, run_tasks
 
 
 def seeded_sum(seed: int) -> float:
@@ -141,3 +142,18 @@ def test_ray_same_results_errors_and_timeouts(local_ray):
     assert out[0] == 0 and isinstance(out[1], TaskError) and out[1].type == "ValueError"
     out = collect(sleepy, [600.0, 0.0], ray=True, workers=2, timeout_s=10.0)
     assert out[0] == TaskTimeout(10.0) and out[1] == "slept 0.0"
+
+
+def test_a_worker_ends_itself_once_its_parent_is_gone():
+    """The watchdog of every local worker returns to exit as soon as the parent's sentinel pipe
+    reads EOF (what a parent killed by a signal leaves), and not before."""
+    r, w = os.pipe()
+    calls: list[int] = []
+    watchdog = threading.Thread(target=_exit_with_parent, args=(r,), kwargs={"exit_": calls.append})
+    watchdog.start()
+    watchdog.join(0.05)
+    assert watchdog.is_alive() and calls == []  # parent alive: the worker runs on
+    os.close(w)  # the parent dies: its end of the pipe closes
+    watchdog.join()
+    assert calls == [1]
+    os.close(r)

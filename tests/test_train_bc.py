@@ -199,3 +199,7 @@ def test_a_controller_teacher_without_a_dataset(tmp_path, view):
     assert summary["teacher"] == "potential-field" and summary["dagger"][0]["clone_steps"] >= 1
     with pytest.raises(ValueError, match="--teacher"):
         train_one(Args(dataset="", teacher="expert", out=str(tmp_path / "bad")))
+    with pytest.raises(ValueError, match="at most 1000"):
+        teacher_dataset(
+            Args(dataset="", teacher="potential-field", teacher_episodes=1001), ENV_ID, {}
+        )

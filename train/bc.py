@@ -260,6 +260,8 @@ def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
 
     import gcm_env  # noqa: F401 - registers the ids
 
+    if args.teacher_episodes > 1000:  # DAgger round r uses the run's seeds 1000 r + e
+        raise ValueError("--teacher-episodes must be at most 1000 (their seeds precede DAgger's)")
     seeds = [training_seed(args.seed, e) for e in range(args.teacher_episodes)]
     x, y, stats = dagger_data(None, args.view, env_id, env_kwargs, {}, seeds, teacher=args.teacher)
     episode = np.repeat(np.arange(len(seeds)), stats.pop("lengths"))
