@@ -101,9 +101,8 @@ def ring_ray_directions(n_azimuth: int = 16, tilt_deg: float = 35.0) -> np.ndarr
     az = 2.0 * math.pi * np.arange(int(n_azimuth)) / int(n_azimuth)
     tilt = math.radians(float(tilt_deg))
     rings = [np.stack([np.cos(az), np.sin(az), np.zeros_like(az)], axis=1)]
+    a, c = az[::2], math.cos(tilt)
     for sign in (1.0, -1.0):
-        a = az[::2]
-        c = math.cos(tilt)
         rings.append(
             np.stack([c * np.cos(a), c * np.sin(a), np.full_like(a, sign * math.sin(tilt))], 1)
         )

@@ -205,8 +205,9 @@ def dagger_data(
 
     The clone acts (or, with ``net=None``, the teacher itself: plain demonstrations); the
     teacher (:func:`make_teacher`, reset on each episode like the demonstrations) labels every
-    state, the expert with ``act(obs, replan)``. Returns ``(x, y, stats)`` as float32 tensors
-    in the view's layout.
+    state, the expert with ``act(obs, replan)``. Returns ``(x, y, stats, episodes)``: float32
+    tensors in the view's layout, the success and step count, and ``{"lengths": each
+    episode's steps, "n_robots": N}``.
     """
     import gymnasium as gym
     import torch
@@ -215,14 +216,14 @@ def dagger_data(
 
     labeller = make_teacher(teacher, expert)
     env = gym.make(env_id, **env_kwargs)
-    xs, ys, wins, steps, lengths = [], [], 0, 0, []
+    xs, ys, wins, lengths = [], [], 0, []
     if net is not None:
         net.eval()
     for seed in seeds:
         obs, _ = env.reset(seed=int(seed))
         labeller.reset(env, int(seed))
         sim = env.unwrapped.sim
-        done, info = False, {}
+        done, info, t = False, {}, 0
         while not done:
             label = labeller.act(obs, replan=replan) if teacher == "expert" else labeller.act(obs)
             x = obs if view == "central" else sim.task.observe_agents(sim.state)
@@ -237,16 +238,17 @@ def dagger_data(
             ys.append(label if view == "central" else label.reshape(sim.n_robots, -1))
             obs, _, terminated, truncated, info = env.step(np.asarray(a).reshape(-1))
             done = terminated or truncated
-            steps += 1
+            t += 1
         wins += bool(info.get("is_success"))
-        lengths.append(steps - sum(lengths))
+        lengths.append(t)
+    n_robots = env.unwrapped.sim.n_robots
     env.close()
     stack = np.stack if view == "central" else np.concatenate
     x_new = torch.from_numpy(stack(xs).astype(np.float32))
     y_new = torch.from_numpy(stack(ys).astype(np.float32))
     who = "clone" if net is not None else "teacher"
-    stats = {f"{who}_success": wins / len(seeds), f"{who}_steps": steps, "lengths": lengths}
-    return x_new, y_new, stats
+    stats = {f"{who}_success": wins / len(seeds), f"{who}_steps": sum(lengths)}
+    return x_new, y_new, stats, {"lengths": lengths, "n_robots": n_robots}
 
 
 def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
@@ -256,16 +258,14 @@ def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
         raise ValueError(
             "--dataset '' needs --teacher CONTROLLER, --teacher-episodes >= 1 and --eval-env"
         )
-    import gymnasium as gym
-
-    import gcm_env  # noqa: F401 - registers the ids
-
     if args.teacher_episodes > 1000:  # DAgger round r uses the run's seeds 1000 r + e
         raise ValueError("--teacher-episodes must be at most 1000 (their seeds precede DAgger's)")
     seeds = [training_seed(args.seed, e) for e in range(args.teacher_episodes)]
-    x, y, stats = dagger_data(None, args.view, env_id, env_kwargs, {}, seeds, teacher=args.teacher)
-    episode = np.repeat(np.arange(len(seeds)), stats.pop("lengths"))
-    n_robots = gym.make(env_id, **env_kwargs).unwrapped.sim.n_robots
+    x, y, stats, episodes = dagger_data(
+        None, args.view, env_id, env_kwargs, {}, seeds, teacher=args.teacher
+    )
+    episode = np.repeat(np.arange(len(seeds)), episodes["lengths"])
+    n_robots = episodes["n_robots"]
     return {
         "obs": x.numpy(),
         "act": y.numpy(),
@@ -384,7 +384,7 @@ def train_one(args: Args) -> dict:
     dagger = []
     for r in range(args.dagger_rounds):
         seeds = [training_seed(args.seed, 1000 * (r + 1) + e) for e in range(args.dagger_episodes)]
-        x_new, y_new, stats = dagger_data(
+        x_new, y_new, stats, _ = dagger_data(
             net,
             args.view,
             eval_env,
@@ -394,7 +394,6 @@ def train_one(args: Args) -> dict:
             args.dagger_replan,
             args.teacher,
         )
-        stats.pop("lengths")
         x_tr, y_tr = torch.cat([x_tr, x_new]), torch.cat([y_tr, y_new])
         dagger.append({"round": r + 1, **stats, "samples": len(x_tr)})
         writer.add_scalar("dagger/clone_success", stats["clone_success"], r + 1)
