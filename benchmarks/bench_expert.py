@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from baselines.demos import make_demos
-from baselines.demos_worker import record_task
-from baselines.expert import ExpertConfig
-from baselines.parallel import TaskError, TaskTimeout, run_tasks
+from baselines.data.demos import make_demos
+from baselines.data.demos_worker import record_task
+from baselines.data.parallel import TaskError, TaskTimeout, run_tasks
+from baselines.policies.expert import ExpertConfig
 from benchmarks.machine import machine_info
 
 IDS = (

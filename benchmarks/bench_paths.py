@@ -1,7 +1,7 @@
 """Paths and trajectories a fleet can follow (issue 7, item 1): the pipeline against NEB alone.
 
-Part 1, ``academic`` seeds 0-9 (``--seeds``): one :func:`baselines.pipeline.run_pipeline` per
-seed (margin, NEB 10, shortcut rounds, blended trajectory). From the same run, so on the same
+Part 1, ``academic`` seeds 0-9 (``--seeds``): one :func:`baselines.planning.pipeline.run_pipeline`
+per seed (margin, NEB 10, shortcut rounds, blended trajectory). From the same run, so on the same
 raw path, "NEB 10 alone" is the NEB stage's path and "today's trajectory" is that path under
 the old time law (``time_parameterise``, ``corner_jump = 0``: a stop at every bent corner).
 Per seed: trajectory durations and their ratio (target <= 0.5), mean robot path length and its
@@ -27,8 +27,8 @@ import os
 
 import numpy as np
 
-from baselines.pipeline import PipelineConfig, run_pipeline
-from baselines.trajectory import TrajectoryLimits, time_parameterise
+from baselines.planning.pipeline import PipelineConfig, run_pipeline
+from baselines.planning.trajectory import TrajectoryLimits, time_parameterise
 from benchmarks import bench_planar
 from benchmarks.common import command_line, fmt, mean, write_json
 from benchmarks.machine import machine, machine_info

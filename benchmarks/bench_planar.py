@@ -2,11 +2,11 @@
 ``academic``'s, measured in the same run; target: at most 2.
 
 The planner alone, as the pipeline (``gcm plan``, the expert) runs it: ``plan_result`` on the
-problem of :class:`~baselines.pipeline.PipelineConfig` (margin, resolution) with its
+problem of :class:`~baselines.planning.pipeline.PipelineConfig` (margin, resolution) with its
 ``planner_overrides`` (``relabel_samples`` on) and its planar guide setting
-(:mod:`baselines.guide`; ``--guide off`` plans without it, for the comparison). Per scenario
-and seed: solved, wall time of ``plan_result`` (the problem is built once per scenario, outside
-the timing), iterations, and the raw path's average cost (``GCMObjective.path_cost``). An
+(:mod:`baselines.planning.guide`; ``--guide off`` plans without it, for the comparison). Per
+scenario and seed: solved, wall time of ``plan_result`` (the problem is built once per scenario,
+outside the timing), iterations, and the raw path's average cost (``GCMObjective.path_cost``). An
 unsolved run counts at its full budget (a lower bound of its time). Scenarios run interleaved
 seed by seed (academic, then each planar one), so a change of machine load hits all of them
 alike; the load average is printed before and after.
@@ -22,7 +22,7 @@ import argparse
 import os
 import time
 
-from baselines.pipeline import PipelineConfig, plan_result
+from baselines.planning.pipeline import PipelineConfig, plan_result
 from benchmarks.common import command_line, fmt, mean, median, write_json
 from benchmarks.machine import machine, machine_info
 

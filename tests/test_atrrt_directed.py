@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from baselines.atrrt import ATRRT
-from baselines.pipeline import build_problem, plan_result
+from baselines.planning.atrrt import ATRRT
+from baselines.planning.pipeline import build_problem, plan_result
 
 
 def test_dijkstra_follows_the_direction_of_each_edge():

@@ -22,7 +22,7 @@ class WrappedTRRT:
         self.problem = problem
 
     def solve(self, *, time_limit, max_iterations, seed):
-        from baselines.pipeline import make_planner
+        from baselines.planning.pipeline import make_planner
 
         pb = self.problem
         res = make_planner(pb, "trrt").solve(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import gcm_env  # noqa: F401
-from baselines.controllers import (
+from baselines.policies.controllers import (
     CONTROLLERS,
     GoToGoal,
     GradientAscent,
@@ -119,7 +119,7 @@ def test_predictive_field_saves_the_episodes_the_field_loses():
 def test_prediction_of_one_step_matches_the_env(env_id):
     """The filter's prediction of one step under a command is the env's own next state
     (exact for kinematic3d; for the planar drives to pymunk's sub-steps)."""
-    from baselines.controllers import _predict_configs
+    from baselines.policies.controllers import _predict_configs
 
     env = gym.make(env_id)
     env.reset(seed=0)

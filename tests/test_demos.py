@@ -11,9 +11,9 @@ import pytest
 
 import gcm_env  # noqa: F401 - registers the ids
 from baselines.cli import main
-from baselines.demos import dataset_digest, load_per_robot, make_demos
-from baselines.expert import ExpertConfig
-from baselines.pipeline import PipelineConfig
+from baselines.data.demos import dataset_digest, load_per_robot, make_demos
+from baselines.planning.pipeline import PipelineConfig
+from baselines.policies.expert import ExpertConfig
 
 ENV = "gcm_env/Open-v0"
 KW = {"start_noise": 0.05}  # every seed starts elsewhere, so the episodes differ

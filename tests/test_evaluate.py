@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from baselines.cli import main
-from baselines.evaluate import (
+from baselines.cli.evaluate import parse_env_kwarg, parse_seeds
+from baselines.data.evaluate import (
     EVAL_SEEDS,
     TRAIN_SEED_LIMIT,
     VALIDATION_SEEDS,
@@ -17,7 +18,6 @@ from baselines.evaluate import (
     summarise,
     wilson_interval,
 )
-from baselines.evaluate_cli import parse_env_kwarg, parse_seeds
 
 ROW_KEYS = {
     "seed", "success", "cause", "steps", "return", "min_lambda2", "mean_lambda2",
@@ -98,8 +98,8 @@ def test_summary_counts_causes():
 def test_saved_per_robot_policy_runs_on_any_fleet_size(tmp_path):
     """A per-robot policy file (as train/bc.py writes) runs on 4 and on 6 robots."""
     pytest.importorskip("torch")
-    from baselines.evaluate import SavedPolicy
-    from baselines.policy_nets import PerRobotNet, save_policy_file
+    from baselines.data.evaluate import SavedPolicy
+    from baselines.policies.policy_nets import PerRobotNet, save_policy_file
     from gcm_env.generate import generate_forest
 
     own = 11 + 14 + 2
@@ -116,8 +116,8 @@ def test_saved_per_robot_policy_runs_on_any_fleet_size(tmp_path):
 def test_saved_policy_refuses_an_env_with_another_sensor(tmp_path, view):
     """A network trained on the 14-ray sensor is not run on the 34-ray one (or back)."""
     pytest.importorskip("torch")
-    from baselines.evaluate import SavedPolicy
-    from baselines.policy_nets import CentralMLP, PerRobotNet, save_policy_file
+    from baselines.data.evaluate import SavedPolicy
+    from baselines.policies.policy_nets import CentralMLP, PerRobotNet, save_policy_file
 
     if view == "central":
         net = CentralMLP(129, 16, (8,))
@@ -132,7 +132,7 @@ def test_saved_policy_refuses_an_env_with_another_sensor(tmp_path, view):
 
 
 def test_not_a_policy_file(tmp_path):
-    from baselines.evaluate import SavedPolicy
+    from baselines.data.evaluate import SavedPolicy
 
     bad = tmp_path / "policy.pt"
     bad.write_text("hello")

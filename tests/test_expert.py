@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import gcm_env  # noqa: F401 - registers the ids
-from baselines.expert import ExpertConfig, ExpertPolicy, env_limits
-from baselines.pipeline import PipelineConfig
+from baselines.planning.pipeline import PipelineConfig
+from baselines.policies.expert import ExpertConfig, ExpertPolicy, env_limits
 
 
 def run_expert(env_id: str, seed: int, config: ExpertConfig | None = None, **make_kwargs):

@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from baselines.pipeline import build_problem
-from baselines.space import _segment_configs, interpolate, n_segments
-from baselines.validity import StateEval, _coarse_to_fine
+from baselines.planning.pipeline import build_problem
+from baselines.planning.space import _segment_configs, interpolate, n_segments
+from baselines.planning.validity import StateEval, _coarse_to_fine
 
 
 def _reference(checker, q: np.ndarray) -> StateEval:

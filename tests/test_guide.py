@@ -1,4 +1,5 @@
-"""The planar workspace guide and the guided sampler (baselines/guide.py), and their wiring."""
+"""The planar workspace guide and the guided sampler (baselines/planning/guide.py), and their
+wiring."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from baselines.guide import GuidedSampler, GuideParams, plane_guide
-from baselines.pipeline import PipelineConfig, build_problem, make_planner, plan_result
-from baselines.sampling import GCMSampler, make_sampler
+from baselines.planning.guide import GuidedSampler, GuideParams, plane_guide
+from baselines.planning.pipeline import PipelineConfig, build_problem, make_planner, plan_result
+from baselines.planning.sampling import GCMSampler, make_sampler
 
 
 @pytest.fixture(scope="module")

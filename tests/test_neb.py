@@ -1,4 +1,4 @@
-"""Tests of the modified NEB smoother (baselines/neb.py)."""
+"""Tests of the modified NEB smoother (baselines/planning/neb.py)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from baselines.cost import GCMObjective
-from baselines.neb import (
+from baselines.planning.cost import GCMObjective
+from baselines.planning.neb import (
     NEBParams,
     NEBSmoother,
     f_phi,
@@ -18,8 +18,8 @@ from baselines.neb import (
     resample_path,
     segment_configs,
 )
-from baselines.space import FleetSpace
-from baselines.validity import ValidityChecker
+from baselines.planning.space import FleetSpace
+from baselines.planning.validity import ValidityChecker
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import load_scenario
 
@@ -259,7 +259,7 @@ def test_a_robot_that_stands_still_is_searched_in_the_horizontal_plane():
 
 @pytest.mark.slow
 def test_planar_smoothing_keeps_the_robots_on_their_plane():
-    from baselines.pipeline import build_problem, plan_once
+    from baselines.planning.pipeline import build_problem, plan_once
 
     problem = build_problem("planar_academic")
     height = problem.space.fixed_height

@@ -1,4 +1,5 @@
-"""baselines.parallel: same results with 1 and 2 workers and with Ray; hangs and errors reported."""
+"""baselines.data.parallel: same results with 1 and 2 workers and with Ray; hangs and errors
+reported."""
 
 from __future__ import annotations
 
@@ -9,7 +10,13 @@ import time
 import numpy as np
 import pytest
 
-from baselines.parallel import TaskError, TaskTimeout, _exit_with_parent, restart_clock, run_tasks
+from baselines.data.parallel import (
+    TaskError,
+    TaskTimeout,
+    _exit_with_parent,
+    restart_clock,
+    run_tasks,
+)
 
 
 def seeded_sum(seed: int) -> float:

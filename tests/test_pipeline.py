@@ -1,4 +1,4 @@
-"""The planning chain (baselines/pipeline.py): plan -> NEB -> shortcut -> trajectory.
+"""The planning chain (baselines/planning/pipeline.py): plan -> NEB -> shortcut -> trajectory.
 
 Held by this file's own checks: every local path is densified here and checked with
 ``GCMModel.is_valid`` and the margin box; the trajectory by finite differences of sampled
@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from baselines.pipeline import PipelineConfig, build_problem, into_margin, run_pipeline
-from baselines.trajectory import TrajectoryLimits
+from baselines.planning.pipeline import PipelineConfig, build_problem, into_margin, run_pipeline
+from baselines.planning.trajectory import TrajectoryLimits
 from gcm_env.scenario import load_scenario, scenario_from_dict, scenario_to_dict
 
 MARGIN = 0.05

@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from baselines.cli import build_parser, sample_trajectory
-from baselines.trajectory import time_parameterise
+from baselines.planning.trajectory import time_parameterise
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import load_scenario
 from tests.conftest import enclosed_goal_dict
@@ -211,7 +211,7 @@ def test_ctrl_c_writes_best_so_far(tmp_path):
 
 
 def test_out_is_checked_before_planning(tmp_path, monkeypatch, capsys):
-    import baselines.pipeline as pipeline
+    import baselines.planning.pipeline as pipeline
     from baselines.cli import main
 
     def must_not_run(*a, **k):
@@ -227,8 +227,8 @@ def test_out_is_checked_before_planning(tmp_path, monkeypatch, capsys):
 
 def test_one_ctrl_c_after_the_search_keeps_the_plan(tmp_path, monkeypatch, capsys):
     """SIGINT as NEB starts (just after the search): the plan found is written, exit 0."""
-    from baselines import neb
     from baselines.cli import main
+    from baselines.planning import neb
 
     original = neb.NEBSmoother.smooth
 

@@ -1,4 +1,4 @@
-"""Tests of the plan figures (baselines/plots.py)."""
+"""Tests of the plan figures (baselines/planning/plots.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from baselines.plots import load_plan, plot_plan
+from baselines.planning.plots import load_plan, plot_plan
 from gcm_env.scenario import load_scenario
 
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -1,4 +1,5 @@
-"""Shooting functions (baselines/sampling.py): shell property, bounds, uniformity, acceptance."""
+"""Shooting functions (baselines/planning/sampling.py): shell property, bounds, uniformity,
+acceptance."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from baselines.pipeline import build_problem
-from baselines.sampling import GCMSampler, StandardSampler, make_sampler
-from baselines.space import FleetSpace
+from baselines.planning.pipeline import build_problem
+from baselines.planning.sampling import GCMSampler, StandardSampler, make_sampler
+from baselines.planning.space import FleetSpace
 from gcm_env.scenario import load_scenario
 
 

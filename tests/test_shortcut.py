@@ -1,4 +1,4 @@
-"""The cost-aware shortcutter (baselines/shortcut.py), held by this file's own checks.
+"""The cost-aware shortcutter (baselines/planning/shortcut.py), held by this file's own checks.
 
 Validity is re-checked by densifying every local path here and calling ``GCMModel.is_valid``
 plus the margin box directly; the cost integral is recomputed here from ``GCMModel.cost``.
@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from baselines.pipeline import build_problem, plan_once
-from baselines.shortcut import ShortcutParams, Shortcutter
+from baselines.planning.pipeline import build_problem, plan_once
+from baselines.planning.shortcut import ShortcutParams, Shortcutter
 
 RES = 0.05
 MARGIN = 0.05

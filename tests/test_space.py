@@ -1,4 +1,4 @@
-"""FleetSpace: metric, interpolation, steering, discretisation (baselines/space.py)."""
+"""FleetSpace: metric, interpolation, steering, discretisation (baselines/planning/space.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from baselines.space import FleetSpace, wrap_angle
+from baselines.planning.space import FleetSpace, wrap_angle
 from gcm_env.scenario import load_scenario
 
 

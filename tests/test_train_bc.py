@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import gcm_env  # noqa: F401
-from baselines.controllers import GoToGoal, PotentialField
+from baselines.policies.controllers import GoToGoal, PotentialField
 
 pytest.importorskip("torch")
 minari = pytest.importorskip("minari")
@@ -125,7 +125,7 @@ def test_bc_learns_the_demonstrations(dataset, tmp_path):
 
 def test_bc_refuses_evaluation_seeds(tmp_path):
     sys.path.insert(0, str(ROOT))
-    from baselines.evaluate import EVAL_SEEDS
+    from baselines.data.evaluate import EVAL_SEEDS
     from train.bc import load_dataset
 
     folder = make_demo_dataset(tmp_path, "gcm/leak-v0", [EVAL_SEEDS[0]], n_steps=5)

@@ -59,7 +59,7 @@ def test_bc_ppo_starts_from_the_clone(tmp_path):
     import torch
     from test_train_bc import make_demo_dataset
 
-    from baselines.policy_nets import load_policy_file
+    from baselines.policies.policy_nets import load_policy_file
 
     data = make_demo_dataset(tmp_path, "gcm/open-bcppo-v0", [0, 1], n_steps=30)
     bc_out = tmp_path / "bc"
@@ -84,7 +84,7 @@ def test_bc_ppo_starts_from_the_clone(tmp_path):
 
 @pytest.mark.slow
 def test_bc_ppo_rejects_a_per_robot_clone(tmp_path):
-    from baselines.policy_nets import PerRobotNet, save_policy_file
+    from baselines.policies.policy_nets import PerRobotNet, save_policy_file
 
     save_policy_file(tmp_path / "policy.pt", PerRobotNet(27, 4, (16, 16)), {"view": "per_robot"})
     done = run("bc_ppo.py", "--bc-policy", str(tmp_path), *TINY, "--out", str(tmp_path / "o"))

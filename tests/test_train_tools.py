@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from baselines.evaluate import evaluate
+from baselines.data.evaluate import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))

@@ -1,4 +1,4 @@
-"""Tests of the synchronised time-parameterisation (baselines/trajectory.py)."""
+"""Tests of the synchronised time-parameterisation (baselines/planning/trajectory.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from baselines.trajectory import Trajectory, TrajectoryLimits, time_parameterise
+from baselines.planning.trajectory import Trajectory, TrajectoryLimits, time_parameterise
 
 
 def _wrap(a):
@@ -123,7 +123,7 @@ def test_degenerate_and_bad_inputs():
 # ----------------------------------------------------------------------------- blended
 
 
-from baselines.trajectory import BlendedTrajectory, blended_trajectory  # noqa: E402
+from baselines.planning.trajectory import BlendedTrajectory, blended_trajectory  # noqa: E402
 
 
 def _fd_blended(traj, dt: float):

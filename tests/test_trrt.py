@@ -1,4 +1,4 @@
-"""T-RRT and AT-RRT (baselines/trrt.py, atrrt.py) with their checker and objective.
+"""T-RRT and AT-RRT (baselines/planning/trrt.py, atrrt.py) with their checker and objective.
 
 Every returned path is re-checked here independently of the planner's bookkeeping: each local
 path is interpolated at the resolution by this file's own code and ``GCMModel.is_valid`` is
@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.atrrt import ATRRTParams
-from baselines.cost import GCMObjective, resample_by_arc_length
-from baselines.pipeline import build_problem, make_planner, plan_once, plan_result
-from baselines.trrt import TRRTParams
+from baselines.planning.atrrt import ATRRTParams
+from baselines.planning.cost import GCMObjective, resample_by_arc_length
+from baselines.planning.pipeline import build_problem, make_planner, plan_once, plan_result
+from baselines.planning.trrt import TRRTParams
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import load_scenario, scenario_from_dict
 from tests.conftest import enclosed_goal_dict
@@ -346,8 +346,9 @@ def test_objective_path_cost(open_problem):
 def test_planner_modules_import_no_geometry():
     """OMPL-style separation: the planner core sees no fcl, pymunk, gymnasium or core model."""
     code = (
-        "import sys, baselines.trrt, baselines.atrrt, baselines.sampling, baselines.cost, "
-        "baselines.validity, baselines.space; "
+        "import sys, baselines.planning.trrt, baselines.planning.atrrt, "
+        "baselines.planning.sampling, baselines.planning.cost, "
+        "baselines.planning.validity, baselines.planning.space; "
         "print(','.join(m for m in ('fcl', 'pymunk', 'gymnasium', 'gcm_env') if m in sys.modules))"
     )
     root = Path(__file__).resolve().parent.parent
@@ -364,7 +365,7 @@ def test_planner_modules_import_no_geometry():
 
 
 def test_relabel_toward_never_lengthens_the_step_and_only_permutes():
-    from baselines.trrt import relabel_toward
+    from baselines.planning.trrt import relabel_toward
 
     rng = np.random.default_rng(3)
     q_from = rng.uniform(0, 5, (20, 6, 4))

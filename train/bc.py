@@ -2,12 +2,13 @@
 
 Two views of the same episodes:
 
-* ``--view central``: one network (:class:`~baselines.policy_nets.CentralMLP`) maps the env's
+* ``--view central``: one network (:class:`~baselines.policies.policy_nets.CentralMLP`) maps the
+env's
   flat observation to the whole fleet's action; read from the Minari dataset (hdf5).
 * ``--view per_robot``: one network shared by every robot
-  (:class:`~baselines.policy_nets.PerRobotNet`) maps a robot's own observation to its action;
-  read from the dataset's ``per_robot.npz``. Its neighbour slots are pooled, so the policy runs
-  on fleets of any size.
+  (:class:`~baselines.policies.policy_nets.PerRobotNet`) maps a robot's own observation to its
+  action; read from the dataset's ``per_robot.npz``. Its neighbour slots are pooled, so the policy
+  runs on fleets of any size.
 
     gcm demos gcm_env/Academic-v1 --episodes 200 --seed 0 --dataset-id gcm/academic-v1 --root data
     python train/bc.py --dataset data/gcm/academic-v1 --view central --out runs/bc_academic
@@ -20,9 +21,9 @@ replans only with ``--dagger-replan true``), adds them to the training data and 
 ``--dagger-epochs``; the last fit is kept. The labels agree with the demonstrations when the
 expert's action is a function of the state: record the dataset with ``gcm demos ... --expert
 clock=progress`` (and, on a fixed scenario, ``--expert reference=shared``: one plan for every
-episode; see ``baselines/expert.py``).
+episode; see ``baselines/policies/expert.py``).
 
-``--teacher potential-field`` (any controller of :mod:`baselines.controllers`) labels the
+``--teacher potential-field`` (any controller of :mod:`baselines.policies.controllers`) labels the
 DAgger states with that controller instead of the planner expert, and with ``--dataset ''``
 the first data are ``--teacher-episodes`` episodes it drives itself in ``--eval-env``: a cheap
 privileged teacher (it reads the exact obstacles; the clone sees only its observation) whose
@@ -37,7 +38,7 @@ Loss: mean squared error between the network's output and the expert's action (b
 tenth of the episodes (at least one) is held out for a validation loss. Outputs under
 ``--out``: ``policy.pt`` (best validation loss, or the last DAgger fit; ``gcm evaluate`` reads
 it), ``args.json``,
-``eval.json`` (the end-of-training evaluation on :data:`~baselines.evaluate.VALIDATION_SEEDS`,
+``eval.json`` (the end-of-training evaluation on :data:`~baselines.data.evaluate.VALIDATION_SEEDS`,
 never the held-out evaluation seeds), ``curve.json`` and TensorBoard logs under ``tb/``.
 The dataset's episode seeds must be training seeds (below ``TRAIN_SEED_LIMIT``).
 """
@@ -55,8 +56,8 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
 
-from baselines import policy_nets as nets  # noqa: E402
-from baselines.evaluate import VALIDATION_SEEDS, check_training_seeds, evaluate  # noqa: E402
+from baselines.data.evaluate import VALIDATION_SEEDS, check_training_seeds, evaluate  # noqa: E402
+from baselines.policies import policy_nets as nets  # noqa: E402
 from train.common import (  # noqa: E402
     command_line,
     parse_args,
@@ -111,7 +112,7 @@ class Args:
     """DAgger's expert replans from a state past its replan error (else it steers back)"""
     teacher: str = "expert"
     """who labels the DAgger states: expert (the dataset's planner expert) or a controller of
-    baselines.controllers (e.g. potential-field, a privileged reactive teacher)"""
+    baselines.policies.controllers (e.g. potential-field, a privileged reactive teacher)"""
     teacher_episodes: int = 0
     """with --dataset '': the first data are this many episodes driven by the teacher in
     --eval-env (training seeds)"""
@@ -179,10 +180,10 @@ def _dataset_expert(folder: Path) -> dict:
 
 def make_teacher(teacher: str, expert: dict):
     """The labeller: the planner expert with the dataset's settings, or a named controller."""
-    from baselines.controllers import CONTROLLERS
+    from baselines.policies.controllers import CONTROLLERS
 
     if teacher == "expert":
-        from baselines.expert import ExpertConfig, ExpertPolicy
+        from baselines.policies.expert import ExpertConfig, ExpertPolicy
 
         return ExpertPolicy(ExpertConfig.from_dict(expert))
     if teacher not in CONTROLLERS:

@@ -28,7 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
 
-from baselines import policy_nets as nets  # noqa: E402
+from baselines.policies import policy_nets as nets  # noqa: E402
 from train import ppo  # noqa: E402
 from train.bc import load_dataset  # noqa: E402
 from train.common import parse_args, run_seeds  # noqa: E402

@@ -4,7 +4,7 @@
   docstring-per-field is the help), plus ``--seeds S [S ...]`` (one run per seed),
   ``--workers K`` and ``--ray [ADDRESS]``.
 * :func:`run_seeds`: one run of ``train_one(args)`` per seed, each in ``OUT/seed_S`` when
-  there are several, in parallel local processes or on Ray (``baselines.parallel.run_tasks``,
+  there are several, in parallel local processes or on Ray (``baselines.data.parallel.run_tasks``,
   the project's one parallel backend).
 * :func:`write_json`, :func:`command_line`: outputs written atomically, the command recorded.
 """
@@ -21,7 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from baselines.evaluate import TRAIN_SEED_LIMIT, check_training_seeds
+from baselines.data.evaluate import TRAIN_SEED_LIMIT, check_training_seeds
 from gcm_env.atomic import atomic_write_text
 from gcm_env.cli import json_safe
 
@@ -96,7 +96,7 @@ def run_seeds(train_one: Callable[[Any], dict], args: Any, runner: dict) -> list
     seeds = runner["seeds"]
     if len(seeds) == 1 and runner["ray"] is None:
         return [train_one(dataclasses.replace(args, seed=seeds[0]))]
-    from baselines.parallel import run_tasks
+    from baselines.data.parallel import run_tasks
 
     tasks = [
         dataclasses.replace(args, seed=s, out=str(Path(args.out) / f"seed_{s}")) for s in seeds

@@ -12,7 +12,7 @@ the ids with a native vector env, or on SB3's ``make_vec_env`` (one env per flee
 ``--curriculum true`` starts episodes along the path near the goal first (the env's start
 curriculum) and raises its difficulty linearly from 0 to 1 over ``--curriculum-fraction`` of
 the budget. Every ``--eval-every`` env steps the deterministic actor is exported and run on
-the first ``--curve-episodes`` of :data:`~baselines.evaluate.VALIDATION_SEEDS` (the learning
+the first ``--curve-episodes`` of :data:`~baselines.data.evaluate.VALIDATION_SEEDS` (the learning
 curve: success against env steps) and a checkpoint is written. Outputs under ``--out``:
 ``policy.pt`` (the deterministic actor, for ``gcm evaluate``), ``model.zip`` (the SB3 model,
 to resume or fine-tune), ``args.json``, ``curve.json``, ``eval.json`` and TensorBoard logs
@@ -33,8 +33,8 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
 
-from baselines import policy_nets as nets  # noqa: E402
-from baselines.evaluate import TRAIN_SEED_LIMIT, VALIDATION_SEEDS, evaluate  # noqa: E402
+from baselines.data.evaluate import TRAIN_SEED_LIMIT, VALIDATION_SEEDS, evaluate  # noqa: E402
+from baselines.policies import policy_nets as nets  # noqa: E402
 from gcm_env.atomic import atomic_output  # noqa: E402
 from train.common import command_line, parse_args, run_seeds, write_json  # noqa: E402
 

@@ -34,7 +34,8 @@ class PathCheck:
 def check_path(
     problem, path: np.ndarray | None, *, resolution: float = 0.05, atol: float = 1e-6
 ) -> PathCheck:
-    """Check ``path`` (M, N, 4) against ``problem`` (a :class:`baselines.pipeline.Problem`).
+    """Check ``path`` (M, N, 4) against ``problem`` (a
+    :class:`baselines.planning.pipeline.Problem`).
 
     Args:
         problem: gives the scenario (start, goal, bounds) and the model.

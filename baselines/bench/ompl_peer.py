@@ -15,7 +15,7 @@ planners see the same problem:
   bounds; yaw, on which no GCM weight depends, is interpolated from start to goal afterwards;
 * **validity**: a ``StateValidityChecker`` calling ``GCMModel.is_valid``, and as motion
   validator ``batched`` (default: our rule, one batched model call per motion, every robot
-  moving at most 0.05 m between checked configurations, as ``baselines.validity``) or
+  moving at most 0.05 m between checked configurations, as ``baselines.planning.validity``) or
   ``discrete`` (OMPL's ``DiscreteMotionValidator`` at 0.05 m of the ``3N``-space distance);
 * **cost**: ``stateCost = c(q)`` and ``motionCost = max(0, c(q2) - c(q1))`` (mechanical work,
   what OMPL's TRRT transition test expects);
@@ -132,7 +132,7 @@ class OMPLTRRT:
 
     def solve(self, *, time_limit: float, max_iterations: int | None, seed: int):
         from baselines.bench.planner import PlannerOutput
-        from baselines.parallel import restart_clock
+        from baselines.data.parallel import restart_clock
 
         # The interpreter start and OMPL's set-up come before "ready": untimed, like ours (the
         # worker's clock starts at "go"), and the harness's kill deadline restarts after them.
@@ -171,8 +171,8 @@ def main(argv: list[str] | None = None) -> None:
     from ompl import geometric as og
     from ompl import util as ou
 
-    from baselines.pipeline import build_problem
-    from baselines.trrt import TRRTParams
+    from baselines.planning.pipeline import build_problem
+    from baselines.planning.trrt import TRRTParams
 
     ou.RNG.setSeed(int(args.seed) + 1)  # OMPL refuses seed 0 (it would use 1)
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)

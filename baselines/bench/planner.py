@@ -5,7 +5,7 @@ budget is an argument of ``solve``)::
 
     class MyPlanner:
         name = "my-planner"                      # optional; the spec is used otherwise
-        def setup(self, problem) -> None: ...    # a baselines.pipeline.Problem
+        def setup(self, problem) -> None: ...    # a baselines.planning.pipeline.Problem
         def solve(self, *, time_limit: float, max_iterations: int | None,
                   seed: int) -> PlannerOutput: ...
 
@@ -20,7 +20,7 @@ invalid, never as a success.
 A planner is named on the command line by a *spec*: ``NAME`` or ``module:Class``, optionally
 followed by post-processing of the raw path, ``+neb`` (10 NEB sweeps; ``+nebK`` for K;
 ``+nebpaperK`` with the paper's literal parameters, ``NEBParams.paper()``) and
-``+shortcut`` (:mod:`baselines.shortcut`), in that order, and ``+samples`` (count the valid
+``+shortcut`` (:mod:`baselines.planning.shortcut`), in that order, and ``+samples`` (count the valid
 samples of the shooting function; one extra batched validity call per sample batch). The
 names (:data:`PRESETS`): ``trrt`` (bidirectional T-RRT, GCM shooting), ``trrt-mono``,
 ``move3d`` (the Move3D-like T-RRT: one tree, direct downhill connection to the goal),
@@ -132,8 +132,8 @@ class OurPlanner:
         self._problem = problem
 
     def solve(self, *, time_limit: float, max_iterations: int | None, seed: int) -> PlannerOutput:
-        from baselines.pipeline import make_planner
-        from baselines.sampling import make_sampler
+        from baselines.planning.pipeline import make_planner
+        from baselines.planning.sampling import make_sampler
 
         pb = self._problem
         kind, sampler_name, overrides = PRESETS[self.name]

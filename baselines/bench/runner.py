@@ -1,6 +1,6 @@
 """A sweep: planners x scenarios x seeds, each run in its own process, into the database.
 
-:func:`run_one` is one run (it executes in a worker process of :mod:`baselines.parallel`):
+:func:`run_one` is one run (it executes in a worker process of :mod:`baselines.data.parallel`):
 build the problem, set the planner up, ``solve`` within the budget, re-check the returned path
 with the harness's checker (:mod:`baselines.bench.check`), score it, then post-process it
 (NEB, shortcut) if the spec asks and check and score that too. :func:`sweep` runs the runs not
@@ -23,7 +23,7 @@ import numpy as np
 
 from baselines.bench.check import check_path, score_path
 from baselines.bench.planner import as_output, make_bench_planner, parse_spec
-from baselines.parallel import TaskError, TaskTimeout, restart_clock, run_tasks
+from baselines.data.parallel import TaskError, TaskTimeout, restart_clock, run_tasks
 
 __all__ = ["RunTask", "SweepSummary", "run_one", "sweep"]
 
@@ -51,7 +51,7 @@ def _simplify(problem, spec, path: np.ndarray, seed: int) -> np.ndarray:
     """NEB then shortcut, as the spec asks; the seed's own streams."""
     rng = np.random.default_rng([seed, 1])
     if spec.neb_iters > 0 and len(path) >= 3:
-        from baselines.neb import NEBParams, NEBSmoother
+        from baselines.planning.neb import NEBParams, NEBSmoother
 
         base = NEBParams.paper() if spec.neb_paper else NEBParams()
         params = replace(
@@ -61,7 +61,7 @@ def _simplify(problem, spec, path: np.ndarray, seed: int) -> np.ndarray:
         )
         path = np.asarray(NEBSmoother(problem.model, params).smooth(path, spec.neb_iters, rng).path)
     if spec.shortcut and len(path) >= 3:
-        from baselines.shortcut import Shortcutter
+        from baselines.planning.shortcut import Shortcutter
 
         path = np.asarray(Shortcutter(problem.checker, problem.objective).shortcut(path, rng).path)
     return path
@@ -72,7 +72,7 @@ def run_one(task: RunTask) -> dict:
 
     An exception of the planner is recorded as a crash; the check decides success.
     """
-    from baselines.pipeline import build_problem
+    from baselines.planning.pipeline import build_problem
 
     t_start = time.perf_counter()
     spec = parse_spec(task.planner)
@@ -198,7 +198,7 @@ def sweep(
         grace_s: a run's process is killed when its set-up, its ``solve`` (with the check)
             or its post-processing takes more than ``time_limit + grace_s`` s. With Ray the
             deadline counts from the run's submission, for the whole run.
-        workers, ray: as :func:`baselines.parallel.run_tasks`.
+        workers, ray: as :func:`baselines.data.parallel.run_tasks`.
         name: sweep name; experiment names are ``name/scenario``.
         progress: a tqdm progress bar on stderr.
     """

@@ -18,10 +18,10 @@ form), with ``max_cycles`` equal to ``max_episode_steps``.
 | ``gcm_env/PlanarWarehouse-v*`` | ``warehouse`` | ``planar``, holonomic | 850 / 1000 | yes |
 | ``gcm_env/GCM-v*`` | ``scenario=`` name or path | any | 1000 / 2000 | yes |
 
-The limits fit the planner expert (:mod:`baselines.expert`): on every id it was measured on, at
-least 1.5 times its 95th-percentile episode length (docs/results.md); the v0 limits were raised
-to that when the expert came (v0 had 300 to 600 steps, too short for it). Every id also exists
-as ``-v1``: the same scenario and dynamics with the learnable task (``task_version=1``,
+The limits fit the planner expert (:mod:`baselines.policies.expert`): on every id it was measured
+on, at least 1.5 times its 95th-percentile episode length (docs/results.md); the v0 limits were
+raised to that when the expert came (v0 had 300 to 600 steps, too short for it). Every id also
+exists as ``-v1``: the same scenario and dynamics with the learnable task (``task_version=1``,
 :meth:`gcm_env.task.TaskConfig.v1`, whose ``horizon`` is the id's time limit). The reward bound
 of v1 holds for episodes of at most ``horizon`` steps: with a longer ``max_episode_steps`` pass
 ``horizon`` too, e.g. ``gymnasium.make("gcm_env/Academic-v1", max_episode_steps=3000,

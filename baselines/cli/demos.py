@@ -2,7 +2,7 @@
 
 ``gcm demos ENV_ID [--env-kwarg KEY=VALUE ...] --episodes N [--seed S] --dataset-id ID
 [--root DIR] [--workers K] [--ray [ADDRESS]] [--keep-failures]`` (see
-:func:`baselines.demos.make_demos`). Exit codes: 0 when the dataset is written, 2 on bad input,
+:func:`baselines.data.demos.make_demos`). Exit codes: 0 when the dataset is written, 2 on bad input,
 3 when no episode could be kept, 130 when interrupted (the finished episodes are kept: the same
 command resumes).
 """
@@ -15,7 +15,7 @@ import sys
 from dataclasses import replace
 from typing import Any
 
-from baselines.evaluate_cli import add_expert_option, parse_env_kwarg
+from baselines.cli.evaluate import add_expert_option, parse_env_kwarg
 from gcm_env.cli import int_in
 
 __all__ = ["add_demos_command", "cmd_demos"]
@@ -78,8 +78,8 @@ def add_demos_command(sub: Any) -> None:
 
 
 def cmd_demos(args: argparse.Namespace) -> int:
-    from baselines.demos import _progress_printer, make_demos
-    from baselines.expert import ExpertConfig
+    from baselines.data.demos import _progress_printer, make_demos
+    from baselines.policies.expert import ExpertConfig
 
     expert = ExpertConfig().with_overrides(dict(args.expert))
     changes = {}

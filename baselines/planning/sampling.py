@@ -20,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from baselines.space import FleetSpace
+from baselines.planning.space import FleetSpace
 
 
 class Sampler(Protocol):

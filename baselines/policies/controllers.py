@@ -2,7 +2,7 @@
 ``potential-field`` (reactive formation control) and ``predictive-field`` (the same behind a
 sampling-based safety filter).
 
-Both follow the policy protocol of :mod:`baselines.evaluate` (the planner expert's shape):
+Both follow the policy protocol of :mod:`baselines.data.evaluate` (the planner expert's shape):
 ``policy.reset(env, seed)`` right after ``env.reset(seed=seed)``, then ``policy.act(obs)`` each
 step. They read the fleet's true state from ``env.unwrapped.sim`` (privileged, like the
 expert), so they work for any scenario, fleet size and dynamics the env supports.

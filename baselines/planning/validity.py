@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.space import FleetSpace, segment_configs
+from baselines.planning.space import FleetSpace, segment_configs
 
 
 @dataclass(frozen=True)
@@ -151,7 +151,7 @@ class ValidityChecker:
     ) -> np.ndarray:
         """The configurations checked on the local path ``a -> b``: (K or K + 1, N, 4).
 
-        :func:`baselines.space.segment_configs` at the checker's resolution.
+        :func:`baselines.planning.space.segment_configs` at the checker's resolution.
         """
         return segment_configs(a, b, self.resolution, include_start=include_start)
 

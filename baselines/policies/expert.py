@@ -3,7 +3,7 @@
 A **privileged** expert: it reads the environment's true state (``env.unwrapped.sim``: the
 scenario, the fleet configuration and velocities, the dynamics' limits and ``dt``), not the
 observation. At :meth:`ExpertPolicy.reset` it plans from the fleet's actual configuration to the
-goal with the planner pipeline (:func:`baselines.pipeline.run_pipeline`: T-RRT, NEB,
+goal with the planner pipeline (:func:`baselines.planning.pipeline.run_pipeline`: T-RRT, NEB,
 shortcutting, time parameterisation under the env's own speed, acceleration and yaw-rate limits,
 scaled by ``ExpertConfig.limit_fraction`` so that the feedback has headroom), then tracks the
 trajectory every step:
@@ -58,9 +58,9 @@ from typing import Any
 
 import numpy as np
 
-from baselines.pipeline import PipelineConfig, build_problem, run_pipeline
-from baselines.space import wrap_angle
-from baselines.trajectory import Trajectory, TrajectoryLimits
+from baselines.planning.pipeline import PipelineConfig, build_problem, run_pipeline
+from baselines.planning.space import wrap_angle
+from baselines.planning.trajectory import Trajectory, TrajectoryLimits
 
 __all__ = ["ExpertConfig", "ExpertPolicy", "env_limits", "install_reference"]
 

@@ -4,11 +4,11 @@ Each iteration draws two waypoints ``i < j`` (at least one waypoint apart) from 
 ``numpy.random.Generator`` and tries to replace the sub-path ``i .. j`` by the direct local path
 ``path[i] -> path[j]``. The replacement is kept only when
 
-* it is valid: the planner's :class:`~baselines.validity.ValidityChecker` accepts every
+* it is valid: the planner's :class:`~baselines.planning.validity.ValidityChecker` accepts every
   configuration on it at its resolution (so the margin and bounds of the planner hold);
 * it does not raise the path's cost integral: the planner's
-  :class:`~baselines.cost.GCMObjective` ``motion_cost`` of the new local path is at most the sum
-  over the local paths it replaces (both computed on the checker's configurations);
+  :class:`~baselines.planning.cost.GCMObjective` ``motion_cost`` of the new local path is at most
+  the sum over the local paths it replaces (both computed on the checker's configurations);
 * with ``keep_mean``, it does not raise the path's average cost either (the cost
   integral divided by the arc length in the space of all robot positions): a shortcut through a
   costlier region may lower the integral by being shorter while raising the mean, the figure
@@ -137,7 +137,8 @@ def _costs_if_valid(checker, objective, path: np.ndarray) -> np.ndarray | None:
     The costs :func:`path_segment_costs` gives (the same configurations and values, and the
     same ``motion_cost`` calls), evaluating each joint once (a local path's first configuration
     is the previous one's last: both are the waypoint's position exactly) and stopping at the
-    first invalid configuration found (:meth:`~baselines.validity.ValidityChecker.costs_if_valid`).
+    first invalid configuration found
+    (:meth:`~baselines.planning.validity.ValidityChecker.costs_if_valid`).
     """
     parts = [
         checker.motion_configs(path[k], path[k + 1], include_start=True)

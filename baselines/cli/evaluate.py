@@ -1,4 +1,4 @@
-"""``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.evaluate`).
+"""``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.data.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
   [--video OUT.mp4] [-q]``. POLICY is ``expert``, a controller (``go-to-goal``, ``gradient``,
@@ -113,7 +113,7 @@ def record_video(policy_spec: Any, env_id: str, env_kwargs: dict, seed: int, out
     """Render one episode of the policy to ``out`` (mp4 through moviepy), atomically."""
     import gymnasium as gym
 
-    from baselines.evaluate import make_policy
+    from baselines.data.evaluate import make_policy
 
     try:
         from moviepy import ImageSequenceClip
@@ -135,7 +135,7 @@ def record_video(policy_spec: Any, env_id: str, env_kwargs: dict, seed: int, out
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from baselines.evaluate import evaluate
+    from baselines.data.evaluate import evaluate
 
     for path in (args.json, args.video):
         if path is not None:
@@ -145,7 +145,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.expert:
         if args.policy != "expert":
             raise ValueError(f"--expert sets the planner expert's settings, not {args.policy!r}'s")
-        from baselines.expert import ExpertConfig, ExpertPolicy
+        from baselines.policies.expert import ExpertConfig, ExpertPolicy
 
         policy = ExpertPolicy(ExpertConfig().with_overrides(dict(args.expert)))
         policy.name = "expert " + " ".join(f"{k}={v}" for k, v in args.expert)

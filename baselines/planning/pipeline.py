@@ -23,16 +23,21 @@ from typing import Any
 
 import numpy as np
 
-from baselines.atrrt import ATRRT, ATRRTParams
-from baselines.cost import GCMObjective
-from baselines.guide import GuidedSampler, GuideParams
-from baselines.neb import NEBParams, NEBSmoother
-from baselines.sampling import Sampler, make_sampler
-from baselines.shortcut import ShortcutParams, Shortcutter
-from baselines.space import FleetSpace, wrap_angle
-from baselines.trajectory import Trajectory, TrajectoryLimits, blended_trajectory, time_parameterise
-from baselines.trrt import TRRT, PlannerStats, PlanResult, TRRTParams
-from baselines.validity import ValidityChecker
+from baselines.planning.atrrt import ATRRT, ATRRTParams
+from baselines.planning.cost import GCMObjective
+from baselines.planning.guide import GuidedSampler, GuideParams
+from baselines.planning.neb import NEBParams, NEBSmoother
+from baselines.planning.sampling import Sampler, make_sampler
+from baselines.planning.shortcut import ShortcutParams, Shortcutter
+from baselines.planning.space import FleetSpace, wrap_angle
+from baselines.planning.trajectory import (
+    Trajectory,
+    TrajectoryLimits,
+    blended_trajectory,
+    time_parameterise,
+)
+from baselines.planning.trrt import TRRT, PlannerStats, PlanResult, TRRTParams
+from baselines.planning.validity import ValidityChecker
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import Scenario, load_scenario
 
@@ -101,7 +106,7 @@ def build_problem(
             scenario); 0 plans in the scenario's own bounds (the paper's setting).
         resolution: validity checking resolution, m of motion of any robot.
         yaw_weight: weight of yaw in the metric, m/rad.
-        edge_cost: ``"integral"`` or ``"work"`` (:class:`~baselines.cost.GCMObjective`).
+        edge_cost: ``"integral"`` or ``"work"`` (:class:`~baselines.planning.cost.GCMObjective`).
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -119,7 +124,7 @@ def build_problem(
 def guided(guide: bool | GuideParams | None, space: FleetSpace) -> GuideParams | None:
     """The guide settings a planner on ``space`` uses: ``guide`` None means planar only.
 
-    ``True`` or ``None`` on a planar space: :class:`~baselines.guide.GuideParams` defaults;
+    ``True`` or ``None`` on a planar space: :class:`~baselines.planning.guide.GuideParams` defaults;
     a ``GuideParams``: those (planar spaces only); ``False``, or any 3D space: no guide.
     """
     if space.fixed_height is None or guide is False:
@@ -140,10 +145,10 @@ def make_planner(
 
     ``overrides`` replace fields of the planner's parameter dataclass (e.g. ``delta=0.5``).
     ``guide``: on a planar scenario a sampler given by name is wrapped in a
-    :class:`~baselines.guide.GuidedSampler` (a share of the samples filed along a workspace
+    :class:`~baselines.planning.guide.GuidedSampler` (a share of the samples filed along a workspace
     guide path; :func:`guided`): ``None`` (default) or ``True`` with the default
-    :class:`~baselines.guide.GuideParams`, a ``GuideParams`` for others, ``False`` for none.
-    A sampler passed as an object is used as it is, and 3D scenarios never get a guide.
+    :class:`~baselines.planning.guide.GuideParams`, a ``GuideParams`` for others, ``False`` for
+    none. A sampler passed as an object is used as it is, and 3D scenarios never get a guide.
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; expected one of {', '.join(PLANNERS)}")
@@ -324,16 +329,16 @@ class PipelineConfig:
         resolution: validity checking resolution, m of motion of any robot.
         limits: the robots' motion limits for the trajectory.
         blend: continuous-velocity trajectory with corner blends (default); False: the
-            polyline time law of :func:`~baselines.trajectory.time_parameterise` (stops at
+            polyline time law of :func:`~baselines.planning.trajectory.time_parameterise` (stops at
             bent corners unless ``limits.corner_jump`` > 0).
         planner_overrides: fields of the planner's parameter dataclass (e.g. ``{"delta": 0.5}``).
             Default ``{"relabel_samples": True}``: samples relabelled toward their nearest node
             in 3D as well as on planes (``TRRTParams.relabel_samples``; ``plan_once`` keeps
             the paper's planner, relabelling on planes only).
-        guide: the planar workspace guide (:func:`make_planner`, :mod:`baselines.guide`):
+        guide: the planar workspace guide (:func:`make_planner`, :mod:`baselines.planning.guide`):
             ``None`` (default): on planar scenarios only, with ``guide_params``; ``True``: the
             same; ``False``: off. 3D scenarios never use it.
-        guide_params: its settings (:class:`~baselines.guide.GuideParams`).
+        guide_params: its settings (:class:`~baselines.planning.guide.GuideParams`).
     """
 
     planner: str = "trrt"
@@ -403,7 +408,8 @@ class PipelineResult:
             (average cost of raw, smoothed, path), ``timings`` (``plan``, ``smooth``,
             ``shortcut``, ``trajectory``, ``total``, s) and ``params``.
         interrupted: ``stop`` returned True (the result holds what was done by then).
-        plan: the planner's :class:`~baselines.result.PlanResult` (waypoint costs, lambda2).
+        plan: the planner's :class:`~baselines.planning.result.PlanResult` (waypoint costs,
+        lambda2).
     """
 
     solved: bool

@@ -1,6 +1,6 @@
 """The worker function of ``gcm demos`` (and of the expert benchmark), warm on import.
 
-:func:`baselines.parallel.run_tasks` starts each task in a process forked from a server that
+:func:`baselines.data.parallel.run_tasks` starts each task in a process forked from a server that
 has imported the task function's module. Importing this module runs one tiny expert episode, so
 every compiled kernel of the model, the dynamics and the planner is already in memory when a
 worker is forked: each episode then costs its own planning and stepping only, instead of also
@@ -9,9 +9,9 @@ loading a few seconds of compiled code.
 
 from __future__ import annotations
 
-from baselines.demos import EpisodeRecord, record_episode
-from baselines.expert import ExpertConfig, install_reference
-from baselines.pipeline import PipelineConfig
+from baselines.data.demos import EpisodeRecord, record_episode
+from baselines.planning.pipeline import PipelineConfig
+from baselines.policies.expert import ExpertConfig, install_reference
 
 __all__ = ["record_task"]
 

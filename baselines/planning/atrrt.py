@@ -4,7 +4,7 @@ Devaurs, Siméon, Cortés, "Optimal path planning in complex cost spaces with sa
 algorithms", IEEE T-ASE 2016 (AT-RRT), gcm-model.md section 5; useful cycles after
 Nieuwenhuisen and Overmars, "Useful cycles in probabilistic roadmap graphs", ICRA 2004.
 
-1. Run T-RRT (:class:`baselines.trrt.TRRT`) until the first solution.
+1. Run T-RRT (:class:`baselines.planning.trrt.TRRT`) until the first solution.
 2. Then keep extending the tree(s) without minimal expansion control (the transition test
    stays), and for each new node add "useful cycles": an edge to each neighbour within
    ``cycle_radius`` (largest robot motion, at most ``max_cycle_neighbours`` of the nearest)
@@ -14,17 +14,17 @@ Nieuwenhuisen and Overmars, "Useful cycles in probabilistic roadmap graphs", ICR
    of the graph (Dijkstra).
 
 Edge cost (**choice**, the paper does not say): the objective's ``motion_cost``, by default the
-integral of ``c`` over the arc length in the space of all positions (:mod:`baselines.cost`), so
-the graph search minimises average cost x length. The graph is directed: each edge keeps the
-cost of each direction, since ``edge_cost="work"`` (the sum of the cost *increases*) charges a
-climb going up and nothing coming back down; useful cycles test both directions, and the final
-Dijkstra follows the direction of travel from start to goal.
+integral of ``c`` over the arc length in the space of all positions
+(:mod:`baselines.planning.cost`), so the graph search minimises average cost x length. The graph is
+directed: each edge keeps the cost of each direction, since ``edge_cost="work"`` (the sum of the
+cost *increases*) charges a climb going up and nothing coming back down; useful cycles test both
+directions, and the final Dijkstra follows the direction of travel from start to goal.
 
 Departures: AT-RRT was mono-directional; here the default follows T-RRT's (bidirectional):
 once the two trees meet they form one graph and cycles join nodes of either tree. With
 ``bidirectional=False`` it is the paper's mono tree, and its first solution comes from T-RRT's
-mono goal connection (greedy by default, see :mod:`baselines.trrt`); the goal joins the graph
-as a node (``_on_goal_added``).
+mono goal connection (greedy by default, see :mod:`baselines.planning.trrt`); the goal joins the
+graph as a node (``_on_goal_added``).
 """
 
 from __future__ import annotations
@@ -36,9 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.result import PlannerStats, PlanResult, dedupe_waypoints
-from baselines.trrt import TRRT, TRRTParams, _Search
-from baselines.validity import MotionCheck
+from baselines.planning.result import PlannerStats, PlanResult, dedupe_waypoints
+from baselines.planning.trrt import TRRT, TRRTParams, _Search
+from baselines.planning.validity import MotionCheck
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.cost import resample_by_arc_length
-from baselines.space import FleetSpace
+from baselines.planning.cost import resample_by_arc_length
+from baselines.planning.space import FleetSpace
 from gcm_env.atomic import check_writable
 from gcm_env.connectivity import GCMModel
 from gcm_env.plotting import (

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from baselines.space import FleetSpace
+from baselines.planning.space import FleetSpace
 
 EDGE_COSTS = ("integral", "work")
 

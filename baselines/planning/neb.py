@@ -66,8 +66,8 @@ from typing import Protocol
 
 import numpy as np
 
-from baselines.space import segment_configs, wrap_angle
-from baselines.validity import ValidityChecker
+from baselines.planning.space import segment_configs, wrap_angle
+from baselines.planning.validity import ValidityChecker
 
 __all__ = [
     "CostModel",
@@ -207,8 +207,8 @@ class NEBResult:
 
 # --------------------------------------------------------------------------- local paths
 
-# A local path is discretised by :func:`baselines.space.segment_configs` (re-exported here), the
-# configurations the planner's validity checker checks.
+# A local path is discretised by :func:`baselines.planning.space.segment_configs` (re-exported
+# here), the configurations the planner's validity checker checks.
 
 
 def path_segments_valid(model: CostModel, path: np.ndarray, resolution: float) -> np.ndarray:
@@ -265,7 +265,8 @@ def resample_path(path: np.ndarray, max_step: float) -> np.ndarray:
 
 
 class _CheckerModel:
-    """A :class:`~baselines.validity.ValidityChecker` seen through the smoother's model API."""
+    """A :class:`~baselines.planning.validity.ValidityChecker` seen through the smoother's model
+    API."""
 
     def __init__(self, checker: ValidityChecker) -> None:
         self.checker = checker
@@ -392,14 +393,15 @@ class NEBSmoother:
     """Modified NEB smoother of the paper (section VI), never making a path invalid.
 
     Args:
-        model: the planner's :class:`~baselines.validity.ValidityChecker` (its bounds, margin
+        model: the planner's :class:`~baselines.planning.validity.ValidityChecker` (its bounds,
+        margin
             included, and resolution are then the smoother's), or a cost model with batched
             ``cost`` and ``is_valid`` over ``(B, N, 4)``; if it has
             ``cost_and_validity(q) -> (cost, valid)`` (``GCMModel``), that single call is used
             for the candidates.
         params: NEB parameters (the paper's values with the departures listed above;
             ``NEBParams.paper()`` is the literal method).
-        objective: the planner's :class:`~baselines.cost.GCMObjective`; when given, its
+        objective: the planner's :class:`~baselines.planning.cost.GCMObjective`; when given, its
             ``motion_cost`` is the local-path cost of the ``local_path`` acceptance rule
             (default: the trapezoidal cost integral, the same as ``edge_cost="integral"``).
 

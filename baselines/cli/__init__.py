@@ -2,7 +2,7 @@
 
 * ``gcm plan SCENARIO [--seed S] [--time-limit SECONDS] [--neb-iters K] [--shortcut-iters K]
   [--shortcut-rounds R] [--margin M] [--planner trrt|trrt-mono|atrrt] [--sampler gcm|standard]
-  [--dt 0.1] --out PLAN.json`` runs :func:`baselines.pipeline.run_pipeline`: plans start to
+  [--dt 0.1] --out PLAN.json`` runs :func:`baselines.planning.pipeline.run_pipeline`: plans start to
   goal (T-RRT by default) keeping ``--margin`` m from the bounds, smooths with ``K`` NEB sweeps,
   shortcuts, builds a continuous-velocity trajectory (``--v-max``, ``--a-max``) and writes
   ``PLAN.json`` atomically. ``--time-limit`` bounds planning, smoothing and shortcutting
@@ -11,7 +11,7 @@
   (at any stage up to the write) stops the stage in progress and writes the best result so
   far; before T-RRT has a path there is none, and the exit code is 3.
 * ``gcm plot PLAN.json --out DIR`` draws the paper's figures for a plan
-  (:func:`baselines.plots.plot_plan`).
+  (:func:`baselines.planning.plots.plot_plan`).
 
 ``PLAN.json`` holds ``scenario`` (name), ``scenario_path``, ``seed``, ``planner``, ``sampler``,
 ``waypoints`` (M x N x 4: x, y, z in m, yaw in rad; the trajectory sampled every ``dt`` plus
@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from baselines.bench.cli import add_bench_commands
-from baselines.demos_cli import add_demos_command
-from baselines.evaluate_cli import add_evaluate_command
+from baselines.cli.bench import add_bench_commands
+from baselines.cli.demos import add_demos_command
+from baselines.cli.evaluate import add_evaluate_command
 from gcm_env import cli as core_cli
 from gcm_env.atomic import atomic_write_text
 
@@ -203,14 +203,14 @@ class _StageProgress:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    """``gcm plan``: parse, run :func:`baselines.pipeline.run_pipeline`, write PLAN.json.
+    """``gcm plan``: parse, run :func:`baselines.planning.pipeline.run_pipeline`, write PLAN.json.
 
     ``--time-limit`` bounds the whole pipeline (planning, NEB, shortcutting); the output is
     checked for writability before any work. The first Ctrl-C (at any stage, up to the write)
     stops the stage in progress and writes the best result so far.
     """
-    from baselines.pipeline import PipelineConfig, run_pipeline
-    from baselines.trajectory import TrajectoryLimits
+    from baselines.planning.pipeline import PipelineConfig, run_pipeline
+    from baselines.planning.trajectory import TrajectoryLimits
     from gcm_env.atomic import check_writable
     from gcm_env.scenario import load_scenario
 
@@ -306,12 +306,12 @@ def _plan_document(args, scenario, problem, config, res) -> dict:
 def _planner_sampler(problem, config):
     """The sampler the pipeline's planner used (for the plan file's parameters).
 
-    On a planar scenario with the guide on, a :class:`~baselines.guide.GuidedSampler` around
-    the named sampler (as :func:`~baselines.pipeline.make_planner` builds it).
+    On a planar scenario with the guide on, a :class:`~baselines.planning.guide.GuidedSampler`
+    around the named sampler (as :func:`~baselines.planning.pipeline.make_planner` builds it).
     """
-    from baselines.guide import GuidedSampler
-    from baselines.pipeline import guided
-    from baselines.sampling import make_sampler
+    from baselines.planning.guide import GuidedSampler
+    from baselines.planning.pipeline import guided
+    from baselines.planning.sampling import make_sampler
 
     base = make_sampler(config.sampler, problem.space, problem.scenario.gcm)
     gp = guided(config.planner_guide(), problem.space)
@@ -338,7 +338,7 @@ def _sampler_params(sampler) -> dict:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """``gcm plot``: the paper's figures for a plan."""
-    from baselines.plots import plot_plan
+    from baselines.planning.plots import plot_plan
 
     plan = Path(args.plan)
     if not plan.exists():
@@ -354,7 +354,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 def add_commands(parser: argparse.ArgumentParser) -> None:
     """Add ``plan`` and ``plot`` to a parser from :func:`gcm_env.cli.build_parser`."""
-    from baselines.pipeline import PLANNERS, SAMPLERS
+    from baselines.planning.pipeline import PLANNERS, SAMPLERS
 
     sub = getattr(parser, "subcommands", None)
     if sub is None:
@@ -417,7 +417,7 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-guide",
         action="store_true",
-        help="planar scenarios: plan without the workspace guide (baselines/guide.py)",
+        help="planar scenarios: plan without the workspace guide (baselines/planning/guide.py)",
     )
     p.add_argument(
         "--resolution",
@@ -451,7 +451,3 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gcm`` console script; returns the exit code."""
     return core_cli.main(argv, parser=build_parser())
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

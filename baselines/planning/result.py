@@ -1,5 +1,6 @@
 """What a planner returns: the path with its costs (:class:`PlanResult`) and the statistics of the
-run (:class:`PlannerStats`), shared by :mod:`baselines.trrt` and :mod:`baselines.atrrt`."""
+run (:class:`PlannerStats`), shared by :mod:`baselines.planning.trrt` and
+:mod:`baselines.planning.atrrt`."""
 
 from __future__ import annotations
 

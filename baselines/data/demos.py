@@ -1,9 +1,9 @@
 """Demonstration datasets: the planner expert's episodes as a Minari dataset (``gcm demos``).
 
 Episode ``k`` of a run is reset with seed ``S + k`` and planned with that seed
-(:class:`baselines.expert.ExpertPolicy`), so the episodes do not depend on the number of workers
-or the backend. Each episode runs in a worker (:func:`baselines.parallel.run_tasks`: local
-processes, or Ray; :mod:`baselines.demos_worker`) and comes back as an
+(:class:`baselines.policies.expert.ExpertPolicy`), so the episodes do not depend on the number of
+workers or the backend. Each episode runs in a worker (:func:`baselines.data.parallel.run_tasks`:
+local processes, or Ray; :mod:`baselines.data.demos_worker`) and comes back as an
 :class:`EpisodeRecord`; the main process writes it at
 once to a staging folder, so an interrupted run keeps every finished episode and the same
 command resumes it. When every episode is in, the kept ones (successful, violation-free and
@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.expert import ExpertConfig, ExpertPolicy
+from baselines.policies.expert import ExpertConfig, ExpertPolicy
 from gcm_env.atomic import atomic_output, atomic_write_text
 
 __all__ = [
@@ -273,7 +273,7 @@ def make_demos(
         root: Minari's root folder (default :func:`dataset_root`).
         env_kwargs: keyword arguments of ``gymnasium.make`` (kept in the env spec).
         expert: the expert's parameters.
-        workers, ray: the parallel backend (:func:`baselines.parallel.run_tasks`).
+        workers, ray: the parallel backend (:func:`baselines.data.parallel.run_tasks`).
         keep_failures: keep failed or violating episodes too (flagged in the metadata and the
             ``success`` info).
         on_episode: called as ``on_episode(record, done, total)`` for every finished episode.
@@ -286,8 +286,8 @@ def make_demos(
     import gymnasium as gym
 
     import gcm_env  # noqa: F401 - registers the ids
-    from baselines.demos_worker import record_task
-    from baselines.parallel import TaskError, TaskTimeout, run_tasks
+    from baselines.data.demos_worker import record_task
+    from baselines.data.parallel import TaskError, TaskTimeout, run_tasks
 
     t0 = time.perf_counter()
     if episodes < 1:

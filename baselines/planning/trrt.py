@@ -71,12 +71,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from baselines.cost import GCMObjective
-from baselines.result import PlannerStats, PlanResult, dedupe_waypoints
-from baselines.sampling import Sampler
-from baselines.space import FleetSpace, wrap_angle
-from baselines.tree import SearchTree
-from baselines.validity import MotionCheck, ValidityChecker
+from baselines.planning.cost import GCMObjective
+from baselines.planning.result import PlannerStats, PlanResult, dedupe_waypoints
+from baselines.planning.sampling import Sampler
+from baselines.planning.space import FleetSpace, wrap_angle
+from baselines.planning.tree import SearchTree
+from baselines.planning.validity import MotionCheck, ValidityChecker
 
 __all__ = ["CONNECTS", "TRANSITIONS", "PlanResult", "PlannerStats", "TRRT", "TRRTParams"]
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.space import wrap_angle
+from baselines.planning.space import wrap_angle
 
 __all__ = [
     "TrajectoryLimits",

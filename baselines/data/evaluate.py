@@ -3,7 +3,7 @@
 A *policy* is any object with ``reset(env, seed)`` (called right after
 ``env.reset(seed=seed)``; a privileged policy may read ``env.unwrapped``) and
 ``act(obs) -> action``. :func:`make_policy` builds one from a name (``expert`` or a controller
-of :mod:`baselines.controllers`) or from the path of a policy saved by ``train/``
+of :mod:`baselines.policies.controllers`) or from the path of a policy saved by ``train/``
 (:class:`SavedPolicy`).
 
 :func:`evaluate` runs one episode per seed, each reset with that seed, and returns the rows and
@@ -78,7 +78,7 @@ def check_training_seeds(seeds: Iterable[int], what: str) -> None:
 
 
 class SavedPolicy:
-    """A policy written by ``train/``: ``policy.pt`` (:mod:`baselines.policy_nets`).
+    """A policy written by ``train/``: ``policy.pt`` (:mod:`baselines.policies.policy_nets`).
 
     Its ``meta`` holds ``view``: ``"central"`` (the network maps the env's flat observation
     (obs_dim,) to the flat action) or ``"per_robot"`` (parameters shared across robots: the
@@ -93,7 +93,7 @@ class SavedPolicy:
     def __init__(self, path: str | Path) -> None:
         import torch
 
-        from baselines.policy_nets import load_policy_file
+        from baselines.policies.policy_nets import load_policy_file
 
         p = Path(path)
         if p.is_dir():
@@ -110,7 +110,7 @@ class SavedPolicy:
         torch.set_num_threads(1)  # one small network: threads cost more than they give
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
-        from baselines.policy_nets import NEIGHBOUR_SLOT
+        from baselines.policies.policy_nets import NEIGHBOUR_SLOT
 
         self._sim = sim = env.unwrapped.sim
         task = sim.task
@@ -139,17 +139,17 @@ class SavedPolicy:
 
 
 def make_policy(spec: str | Policy) -> Policy:
-    """A policy from a name (``expert`` or one of :data:`baselines.controllers.CONTROLLERS`)
-    or a saved policy path."""
+    """A policy from a name (``expert`` or one of
+    :data:`baselines.policies.controllers.CONTROLLERS`) or a saved policy path."""
     if not isinstance(spec, str):
         return spec
-    from baselines.controllers import CONTROLLERS
+    from baselines.policies.controllers import CONTROLLERS
 
     if spec in CONTROLLERS:
         return CONTROLLERS[spec]()
     if spec == "expert":
         try:
-            from baselines.expert import ExpertPolicy
+            from baselines.policies.expert import ExpertPolicy
         except ImportError as e:
             raise ValueError(f"policy 'expert': the planner expert is not available ({e})") from e
         return ExpertPolicy()

@@ -3,7 +3,7 @@
 Nodes live in preallocated numpy arrays that double when full, so adding a node is O(1) and a
 nearest-neighbour query is one matrix product over all nodes (``|P|^2 - 2 P.X + |X|^2`` on the
 flat positions, their squared norms cached), with the yaw term added only where it can change
-the answer. The metric is exactly :meth:`baselines.space.FleetSpace.distance`.
+the answer. The metric is exactly :meth:`baselines.planning.space.FleetSpace.distance`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from baselines.space import wrap_angle
+from baselines.planning.space import wrap_angle
 
 
 class SearchTree:

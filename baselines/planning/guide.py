@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from baselines.space import FleetSpace
+from baselines.planning.space import FleetSpace
 
 __all__ = ["GuideParams", "Guide", "GuidedSampler", "plane_guide"]
 
