@@ -10,7 +10,7 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || python3 -m venv .venv
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -c constraints.txt -e ".[rl,dev]"
+	$(PY) -m pip install -q -c constraints.txt -e ".[rl,marl,dev]"
 	touch $(STAMP)
 
 # Plan academic (T-RRT + GCM shooting), smooth (NEB, 10 sweeps), time-parameterise, plot.

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from baselines.data.demos import make_demos
-from baselines.data.demos_worker import record_task
+from baselines.data.demos_worker import record_task, warm_up
 from baselines.data.parallel import TaskError, TaskTimeout, run_tasks
 from baselines.policies.expert import ExpertConfig
 from benchmarks.machine import machine_info
@@ -51,7 +51,7 @@ def expert_episodes(env_id: str, episodes: int, workers: int) -> dict:
     tasks = [(env_id, kwargs, seed, ExpertConfig()) for seed in range(episodes)]
     rows = [None] * episodes
     t0 = time.perf_counter()
-    for i, rec in run_tasks(record_task, tasks, workers=workers):
+    for i, rec in run_tasks(record_task, tasks, workers=workers, initializer=warm_up):
         if isinstance(rec, TaskError | TaskTimeout):
             raise RuntimeError(f"{env_id} seed {i}: {rec}")
         rows[i] = {

@@ -1,8 +1,10 @@
 """gcm-env: planning and learning coordinated motion of robot fleets under generalized
 connectivity (GCM).
 
-``import gcm_env`` registers the Gymnasium ids (``gcm_env/Academic-v0`` and the others, see
-:mod:`gcm_env.envs.registration`); the environment classes themselves load on first use.
+``import gcm_env`` registers the Gymnasium and PettingZoo ids (``gcm_env/Academic-v0`` and the
+others, see :mod:`gcm_env.envs.registration`): at once where Gymnasium (PettingZoo) is already
+imported, else the moment it is, so the core (``gcm_env.scenario``, ``geometry``,
+``connectivity``) loads neither. The environment classes themselves load on first use.
 """
 
 from __future__ import annotations
@@ -56,23 +58,10 @@ if _cache is not None:
 
         _numba_config.reload_config()
 
-# --- the start/goal check of load_scenario(check=True) lives next to the model --------------
-from gcm_env.scenario import Scenario as _Scenario  # noqa: E402 - after the cache set-up
-from gcm_env.scenario import set_start_goal_check as _set_check  # noqa: E402
+# --- environments: their ids reach Gymnasium and PettingZoo when those are imported -----------
+from gcm_env.envs.registration import register_on_import as _register_on_import  # noqa: E402
 
-
-def _check_scenario(scenario: _Scenario) -> None:
-    from gcm_env.connectivity import check_scenario  # the model (numba) loads on first check
-
-    check_scenario(scenario)
-
-
-_set_check(_check_scenario)
-
-# --- environments (registration is cheap: the env modules load on first make) ---------------
-from gcm_env.envs.registration import register_envs as _register_envs  # noqa: E402 - after the cache set-up
-
-_register_envs()
+_register_on_import()
 
 
 def parallel_env(**kwargs: Any):
@@ -88,3 +77,11 @@ def env(**kwargs: Any):
     from gcm_env.envs.parallel_env import env as _make
 
     return _make(**kwargs)
+
+
+def torchrl_env(env_id: str, num_envs: int = 1, **env_kwargs: Any):
+    """TorchRL env of ``env_id`` over the native vector env, one ``"agents"`` group (see
+    :mod:`gcm_env.torchrl_adapter`; needs the ``marl`` extra; torch loads on first call)."""
+    from gcm_env.torchrl_adapter import torchrl_env as _make
+
+    return _make(env_id, num_envs, **env_kwargs)

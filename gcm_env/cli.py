@@ -9,7 +9,9 @@ Subcommands (``gcm SUBCOMMAND --help`` for the options):
 * ``gcm show SCENARIO [--positions ...] --out FIG.png`` draws the obstacles and the fleet in 3D,
   each link with its weight ``A_ij``, and ``lambda2`` in the title.
 * ``gcm generate forest --seed S [--size X,Y,Z] [--density D] [--robots N] --out F.yaml``
-  writes a procedural forest (:func:`gcm_env.generate.generate_forest`).
+  writes a procedural forest (:func:`gcm_env.generate.generate_forest`); ``gcm generate
+  forest-hard --seed S [--robots N]`` the paper's Fig. 7 layout
+  (:func:`gcm_env.forest_hard.generate_hard_forest`).
 
 SCENARIO is a shipped name (``academic``) or a path to a YAML file. Bad input (unknown scenario,
 malformed file, bad ``--positions``) prints one message naming the problem on stderr and exits
@@ -29,12 +31,14 @@ import math
 import os
 import sys
 import textwrap
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any, NoReturn
 
 import numpy as np
 
+from gcm_env.argtypes import float_in, int_in
 from gcm_env.atomic import check_writable
+from gcm_env.jsonsafe import json_safe
 from gcm_env.scenario import Scenario, ScenarioError, list_scenarios, load_scenario
 
 EXIT_OK = 0
@@ -46,39 +50,6 @@ MAX_GENERATED = 5000  # obstacles a generated forest may ask for (density x area
 
 
 # ----------------------------------------------------------------------------- parsing helpers
-
-
-def float_in(lo: float, hi: float, *, open_lo: bool = False) -> Callable[[str], float]:
-    """An argparse ``type``: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``open_lo``)."""
-    shown = f"{'(' if open_lo else '['}{lo:g}, {hi:g}]"
-
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not (math.isfinite(v) and (v > lo if open_lo else v >= lo) and v <= hi):
-            raise argparse.ArgumentTypeError(f"expected a number in {shown}, got {text!r}")
-        return v
-
-    parse.__name__ = f"number in {shown}"
-    return parse
-
-
-def int_in(lo: int, hi: int) -> Callable[[str], int]:
-    """An argparse ``type``: a whole number in ``[lo, hi]``."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"expected a whole number in [{lo}, {hi}], got {v}")
-        return v
-
-    parse.__name__ = f"whole number in [{lo}, {hi}]"
-    return parse
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -169,26 +140,6 @@ def configuration(
     if config not in ("start", "goal"):
         raise ValueError(f"--config must be start or goal, got {config!r}")
     return np.array(getattr(scenario, config)), config
-
-
-def json_safe(x: Any) -> Any:
-    """``x`` as plain JSON data: arrays as lists, numpy scalars as Python ones, NaN/inf as None.
-
-    Dict keys become strings; anything else is returned as it is.
-    """
-    if isinstance(x, np.ndarray):
-        return json_safe(x.tolist())
-    if isinstance(x, dict):
-        return {str(k): json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [json_safe(v) for v in x]
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    return x
 
 
 def _matrix(a: np.ndarray, indent: str = "  ", fmt: str = "{:6.3f}") -> str:
@@ -348,9 +299,16 @@ def cmd_generate(args: argparse.Namespace) -> int:
             f"--density {args.density:g} on {size[0]:g} x {size[1]:g} m asks for {asked:.0f} "
             f"obstacles; at most {MAX_GENERATED}"
         )
-    scenario = generate_forest(
-        args.seed, size=size, density=args.density, n_robots=args.robots, name=args.name
-    )
+    if args.kind == "forest-hard":  # the paper's Fig. 7 layout: its own size and densities
+        from gcm_env.forest_hard import generate_hard_forest
+
+        if args.size != "20,20,5" or args.density != 0.06:
+            raise ValueError("gcm generate forest-hard: --size and --density do not apply")
+        scenario = generate_hard_forest(args.seed, n_robots=args.robots, name=args.name)
+    else:
+        scenario = generate_forest(
+            args.seed, size=size, density=args.density, n_robots=args.robots, name=args.name
+        )
     save_scenario(scenario, args.out)
     print(
         f"wrote {args.out}: {scenario.name}, {len(scenario.obstacles)} obstacles, "
@@ -430,7 +388,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("generate", help="write a procedurally generated scenario")
-    p.add_argument("kind", choices=("forest",), help="what to generate")
+    p.add_argument(
+        "kind",
+        choices=("forest", "forest-hard"),
+        help="what to generate (forest-hard: the paper's Fig. 7 layout, gcm_env.forest_hard)",
+    )
     p.add_argument("--seed", type=int_in(0, 2**63 - 1), required=True, help="random seed (>= 0)")
     p.add_argument(
         "--size",

@@ -1,6 +1,6 @@
 """Generalized connectivity: weights -> adjacency A -> Laplacian L -> lambda2, gradient, cost.
 
-Implements ``shared/spec/gcm-model.md`` sections 2-3 (after Robuffo Giordano et al., IJRR 2013,
+Implements ``docs/gcm-model.md`` sections 2-3 (after Robuffo Giordano et al., IJRR 2013,
 and Solana et al., MRS 2017). The closed forms marked **choice** in the spec are used with their
 defaults; every one is a field of :class:`~gcm_env.scenario.GCMParams`.
 
@@ -100,9 +100,8 @@ def _pair_terms(prm, dx, dy, dz):
     dxy = math.sqrt(dx * dx + dy * dy)
     adz = abs(dz)
     d = math.sqrt(dxy * dxy + dz * dz)
-    rxy = _rise(dxy, prm[DXY_MIN], prm[DXY_MAX], 1.0)
-    rz = _rise(adz, prm[DZ_MIN], prm[DZ_MAX], 1.0)
-    ar = prm[K_AR] * (1.0 - (1.0 - rxy) * (1.0 - rz))
+    rxy, rz = _keepout_ramps(prm, dxy, adz)
+    ar = prm[K_AR] * _keepout_unit(rxy, rz)
     ga = prm[K_GA] - _rise(d, prm[D1], prm[DMAX], prm[K_GA])
     e = d - prm[D0]
     be = prm[K_B] * math.exp(-e * e / (2.0 * prm[SIGMA] * prm[SIGMA]))
@@ -134,6 +133,44 @@ def _point_gap(lo, hi, p):
     gy = max(lo[1] - p[1], p[1] - hi[1], 0.0)
     gz = max(lo[2] - p[2], p[2] - hi[2], 0.0)
     return math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+# The hard requirements, each written once. alpha_i (spec section 2) is the product of its
+# gains and of these unit factors; a requirement is broken exactly where its factor is 0, and
+# being outside the bounds is the third. _weights and _state_moved multiply the factors (the
+# validity flag is alpha_i > 0 and inside), _violations tests them one by one (which robot,
+# obstacle or pair), and explain_invalid words what _violations finds.
+
+
+@njit(cache=True)
+def _keepout_ramps(prm, dxy, adz):
+    """The unit ramps of the robot-robot factor in the horizontal distance ``dxy`` and the
+    vertical one ``adz``: 0 up to dxy_min (dz_min), 1 from dxy_max (dz_max) on."""
+    return _rise(dxy, prm[DXY_MIN], prm[DXY_MAX], 1.0), _rise(adz, prm[DZ_MIN], prm[DZ_MAX], 1.0)
+
+
+@njit(cache=True)
+def _keepout_unit(rxy, rz):
+    """Robot-robot factor of alpha: 0 inside the keep-out cylinder (dxy <= dxy_min and
+    |dz| <= dz_min), from the unit ramps ``rxy``, ``rz`` of :func:`_pair_terms`."""
+    return 1.0 - (1.0 - rxy) * (1.0 - rz)
+
+
+@njit(cache=True)
+def _obstacle_unit(prm, d):
+    """Robot-obstacle factor of alpha at distance ``d`` from an obstacle: 0 within d_m, 1 from
+    d_M on (callers skip, as 1, an obstacle whose bounding box is d_M or more away)."""
+    return _rise(d, prm[DM], prm[DMM], 1.0)
+
+
+@njit(cache=True)
+def _outside(p, b_lo, b_hi):
+    """Whether the robot at ``p`` is outside the closed box [b_lo, b_hi]."""
+    out = False
+    for c in range(3):
+        if p[c] < b_lo[c] or p[c] > b_hi[c]:
+            out = True
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -178,7 +215,7 @@ def _weights(
                 ar, ga, be, _, _, _, rxy, rz = _pair_terms(
                     prm, p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
                 )
-                unit = 1.0 - (1.0 - rxy) * (1.0 - rz)
+                unit = _keepout_unit(rxy, rz)
                 alpha[b, i] *= unit
                 alpha[b, j] *= unit
                 ga_[i, j] = ga
@@ -194,7 +231,7 @@ def _weights(
                     d, _, _, _ = point_closest(
                         kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
                     )
-                    ae = _rise(d, prm[DM], prm[DMM], 1.0)
+                    ae = _obstacle_unit(prm, d)
                     alpha[b, i] *= ae
                 if store:
                     w_ae[b, i, k] = ae * prm[K_AE]
@@ -205,10 +242,9 @@ def _weights(
             L[b, i, i] = 0.0
             if alpha[b, i] <= 0.0:
                 ok[b] = False
-            for c in range(3):
-                if p[i, c] < b_lo[c] or p[i, c] > b_hi[c]:
-                    ok[b] = False
-                    inb[b] = False
+            if _outside(p[i], b_lo, b_hi):
+                ok[b] = False
+                inb[b] = False
         for i in range(n):
             for j in range(i + 1, n):
                 w = alpha[b, i] * alpha[b, j] * ga_[i, j] * be_[i, j]
@@ -227,41 +263,38 @@ def _weights(
 
 
 @njit(cache=True, nogil=True)
-def _violations(P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, obstacle, robot, outside):
-    """Per-robot hard-requirement violations of configurations P (B, N, 3), into (B, N) bools.
+def _violations(P, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, obstacle, partner, outside):
+    """Which hard requirement each robot of configurations P (B, N, 3) breaks, into (B, N):
 
-    The zeros of the ramps that make alpha_i zero in _weights, tested with the same _rise
-    (x <= a gives 0): an obstacle within d_m (alpha_e), another robot inside the alpha cylinder,
-    dxy <= dxy_min and |dz| <= dz_min (alpha_r), and a position outside [b_lo, b_hi].
+    ``obstacle``: the nearest obstacle whose factor is 0 (-1: none), ``partner``: the lowest
+    other robot whose keep-out factor with it is 0 (-1: none), ``outside``: out of bounds. The
+    factors are those :func:`_weights` multiplies into alpha_i, so a robot is flagged where one
+    of them is 0 (alpha_i is then 0 too).
     """
     n_b, n = P.shape[0], P.shape[1]
     for b in range(n_b):
         p = P[b]
         for i in range(n):
-            robot[b, i] = False
+            partner[b, i] = -1
         for i in range(n):
             for j in range(i + 1, n):
                 dx, dy = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1]
-                rxy = _rise(math.sqrt(dx * dx + dy * dy), prm[DXY_MIN], prm[DXY_MAX], 1.0)
-                rz = _rise(abs(p[i, 2] - p[j, 2]), prm[DZ_MIN], prm[DZ_MAX], 1.0)
-                if rxy <= 0.0 and rz <= 0.0:
-                    robot[b, i] = True
-                    robot[b, j] = True
-            hit = False
+                rxy, rz = _keepout_ramps(prm, math.sqrt(dx * dx + dy * dy), abs(p[i, 2] - p[j, 2]))
+                if _keepout_unit(rxy, rz) <= 0.0:
+                    if partner[b, i] < 0:
+                        partner[b, i] = j
+                    if partner[b, j] < 0:
+                        partner[b, j] = i
+            hit, nearest = -1, math.inf
             for k in range(kind.shape[0]):
                 if _point_gap(lo[k], hi[k], p[i]) < prm[DMM]:
                     d = point_closest(
                         kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
                     )[0]
-                    if _rise(d, prm[DM], prm[DMM], 1.0) <= 0.0:
-                        hit = True
-                        break
+                    if _obstacle_unit(prm, d) <= 0.0 and d < nearest:
+                        hit, nearest = k, d
             obstacle[b, i] = hit
-            out = False
-            for c in range(3):
-                if p[i, c] < b_lo[c] or p[i, c] > b_hi[c]:
-                    out = True
-            outside[b, i] = out
+            outside[b, i] = _outside(p[i], b_lo, b_hi)
 
 
 @njit(cache=True)
@@ -492,7 +525,7 @@ def _state_moved(base, m, X, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, la
             _, ga, be, _, _, _, rxy, rz = _pair_terms(
                 prm, p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
             )
-            unit_[i, j] = 1.0 - (1.0 - rxy) * (1.0 - rz)
+            unit_[i, j] = _keepout_unit(rxy, rz)
             ga_[i, j] = ga
             be_[i, j] = be
             d_o = _link_clearance(kind, center, ext, rot, lo, hi, prm[DO_MAX], p[i], p[j])[0]
@@ -509,10 +542,9 @@ def _state_moved(base, m, X, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, la
                     kind[k], center[k], ext[k], rot[k, 0], rot[k, 1], p[i, 0], p[i, 1], p[i, 2]
                 )
                 near[i, k] = True
-                ae_[i, k] = _rise(d, prm[DM], prm[DMM], 1.0)
-        for c in range(3):
-            if p[i, c] < b_lo[c] or p[i, c] > b_hi[c]:
-                rest_in = False
+                ae_[i, k] = _obstacle_unit(prm, d)
+        if _outside(p[i], b_lo, b_hi):
+            rest_in = False
     alpha = np.empty(n)
     L = np.empty((n, n))
     work = np.empty((n, n))
@@ -528,7 +560,7 @@ def _state_moved(base, m, X, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, la
                     _, ga, be, _, _, _, rxy, rz = _pair_terms(
                         prm, p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
                     )
-                    unit = 1.0 - (1.0 - rxy) * (1.0 - rz)
+                    unit = _keepout_unit(rxy, rz)
                     ga_[i, j] = ga
                     be_[i, j] = be
                 else:
@@ -543,16 +575,13 @@ def _state_moved(base, m, X, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, la
                             kind[k], center[k], ext[k], rot[k, 0], rot[k, 1],
                             p[i, 0], p[i, 1], p[i, 2],
                         )  # fmt: skip
-                        alpha[i] *= _rise(d, prm[DM], prm[DMM], 1.0)
+                        alpha[i] *= _obstacle_unit(prm, d)
                 elif near[i, k]:
                     alpha[i] *= ae_[i, k]
-        ok = rest_in
+        ok = rest_in and not _outside(p[m], b_lo, b_hi)
         for i in range(n):
             L[i, i] = 0.0
             if alpha[i] <= 0.0:
-                ok = False
-        for c in range(3):
-            if p[m, c] < b_lo[c] or p[m, c] > b_hi[c]:
                 ok = False
         for i in range(n):
             for j in range(i + 1, n):
@@ -602,7 +631,7 @@ class GCMEval:
 
 
 def cost_from_lambda2(lam: np.ndarray, params: GCMParams) -> np.ndarray:
-    """The planning cost c(lambda2) of gcm-model.md section 3."""
+    """The planning cost c(lambda2) of docs/gcm-model.md section 3."""
     lam = np.asarray(lam, dtype=float)
     c = params.c_max * np.exp(params.xi * (params.lambda2_min - lam))
     return np.where(lam < params.lambda2_min, params.c_max, c)
@@ -725,12 +754,12 @@ class GCMModel:
         q = np.asarray(q, dtype=float)
         if q.ndim < 2 or q.shape[-1] != 4 or not 2 <= q.shape[-2] <= _JACOBI_MAX_N:
             p, batch = self._positions(q)
-            ev = self.evaluate(q)
-            valid = ev.valid
+            _, L, _, ok, _, _ = self._laplacian(p)
+            lam, cost, valid, _ = self._spectral(L, ok, False)  # eigenvalues only: no vectors
             if box is not None:
                 inside = np.all((p >= box[0]) & (p <= box[1]), axis=(-1, -2))
-                valid = valid & inside.reshape(batch)
-            return ev.lambda2, ev.cost, valid
+                valid = valid & inside
+            return lam.reshape(batch), cost.reshape(batch), valid.reshape(batch)
         batch = q.shape[:-2]
         # (B, N, 3) and the kernels' argument types as evaluate's: their compiled code is shared
         p = np.ascontiguousarray(q[..., :3]).reshape((-1,) + q.shape[-2:-1] + (3,))
@@ -793,15 +822,22 @@ class GCMModel:
         """Which robots break which hard requirement, each (..., N) bool: ``(obstacle, robot,
         out_of_bounds)``: within ``d_m`` of an obstacle, inside another robot's alpha cylinder
         (``dxy <= dxy_min`` and ``|dz| <= dz_min``), outside the bounds. The one definition the
-        world and the task reuse (a robot is flagged exactly where its alpha_i is zero)."""
+        world and the task reuse: the zeros of alpha_i's factors, which the validity flag
+        multiplies (a robot flagged here has alpha_i = 0)."""
         p, batch = self._positions(q)
+        obstacle, partner, outside = self._violators(p)
+        full = batch + p.shape[1:2]
+        return (obstacle >= 0).reshape(full), (partner >= 0).reshape(full), outside.reshape(full)
+
+    def _violators(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`_violations` of positions ``p`` (B, N, 3): the nearest obstacle and the lowest
+        partner robot each robot breaks a requirement with (-1: none), and out of bounds."""
         shape = p.shape[:2]
-        obstacle = np.empty(shape, dtype=np.bool_)
-        robot = np.empty(shape, dtype=np.bool_)
+        obstacle = np.empty(shape, dtype=np.int64)
+        partner = np.empty(shape, dtype=np.int64)
         outside = np.empty(shape, dtype=np.bool_)
-        _violations(p, self._prm, *self._packed, *self._box, obstacle, robot, outside)
-        full = batch + shape[1:]
-        return obstacle.reshape(full), robot.reshape(full), outside.reshape(full)
+        _violations(p, self._prm, *self._packed, *self._box, obstacle, partner, outside)
+        return obstacle, partner, outside
 
     def gradient(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """lambda2 (...,) and its analytic gradient d lambda2 / d p_k (..., N, 3).
@@ -824,34 +860,31 @@ class GCMModel:
             return "it contains NaN or infinite values"
         prm = self.params
         p = q[:, :3]
-        if self.bounds is not None:
-            for i, pi in enumerate(p):
-                if not self.bounds.contains(pi):
-                    return (
-                        f"robot {i} at {_fmt(pi)} is outside the bounds "
-                        f"{_fmt(self.bounds.lo)} to {_fmt(self.bounds.hi)}"
-                    )
-        # nearest-obstacle distances first (the kernel the world also uses: one compile less
-        # on first use), per-obstacle distances only for a robot that is too close
-        for i in np.flatnonzero(self.field.min_clearance(p) <= prm.d_m):
-            d_i = self.field.point_distances(p[i])
-            k = int(np.argmin(d_i))
-            o = self.field.obstacles[k]
+        # which robot breaks which requirement is _violations' (the kernel flag's factors);
+        # here only the words: bounds first, then obstacles, then pairs, lowest robot first
+        obstacle, partner, outside = (a[0] for a in self._violators(self._positions(q)[0]))
+        for i in np.flatnonzero(outside):
             return (
-                f"robot {i} at {_fmt(p[i])} is {d_i[k]:.3f} m from obstacle {k} "
+                f"robot {i} at {_fmt(p[i])} is outside the bounds "
+                f"{_fmt(self.bounds.lo)} to {_fmt(self.bounds.hi)}"
+            )
+        for i in np.flatnonzero(obstacle >= 0):
+            k = int(obstacle[i])
+            o = self.field.obstacles[k]
+            d = float(self.field.point_distances(p[i])[k])
+            return (
+                f"robot {i} at {_fmt(p[i])} is {d:.3f} m from obstacle {k} "
                 f"({type(o).__name__.lower()} at {_fmt(o.center)}), within d_m = {prm.d_m}"
             )
-        n = len(p)
-        for i in range(n):
-            for j in range(i + 1, n):
-                dxy = float(np.hypot(*(p[i, :2] - p[j, :2])))
-                dz = abs(float(p[i, 2] - p[j, 2]))
-                if dxy <= prm.dxy_min and dz <= prm.dz_min:
-                    return (
-                        f"robots {i} and {j} are {dxy:.3f} m apart horizontally and {dz:.3f} m "
-                        f"vertically, inside the alpha cylinder (dxy_min = {prm.dxy_min}, "
-                        f"dz_min = {prm.dz_min})"
-                    )
+        for i in np.flatnonzero(partner >= 0):
+            j = int(partner[i])  # > i: a lower partner would have been flagged first
+            dxy = float(np.hypot(*(p[i, :2] - p[j, :2])))
+            dz = abs(float(p[i, 2] - p[j, 2]))
+            return (
+                f"robots {i} and {j} are {dxy:.3f} m apart horizontally and {dz:.3f} m "
+                f"vertically, inside the alpha cylinder (dxy_min = {prm.dxy_min}, "
+                f"dz_min = {prm.dz_min})"
+            )
         ev = self.evaluate(q)
         lam = float(ev.lambda2)
         if lam >= prm.lambda2_min:
@@ -868,7 +901,7 @@ class GCMModel:
 def check_scenario(scenario: Scenario) -> None:
     """Raise ScenarioError unless the scenario's start and goal are valid configurations.
 
-    ``load_scenario(..., check=True)`` calls it (installed by ``gcm_env/__init__.py``).
+    ``load_scenario(..., check=True)`` calls it.
     """
     model = GCMModel.from_scenario(scenario)
     for key in ("start", "goal"):

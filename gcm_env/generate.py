@@ -32,6 +32,8 @@ from gcm_env.scenario import Bounds, Box, Cylinder, GCMParams, Obstacle, Scenari
 FORMATION_SPACING = 1.65
 #: Vertical spacing (m) of formation layers (above ``dz_max`` = 1 m: no downwash keep-out).
 LAYER_SPACING = 1.2
+#: The largest fleet :func:`generate_forest` accepts (``gcm generate --robots`` takes 2 to 100).
+MAX_ROBOTS = 100
 
 
 def formation(
@@ -96,15 +98,37 @@ def _r3(v: Sequence[float]) -> list[float]:
 def _fleet_formation(
     bounds: Bounds, n_robots: int, params: GCMParams
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Start and goal (N, 4) in opposite corners, or ``ValueError`` when they do not fit."""
+    """Start and goal (N, 4) in opposite corners, or ``ValueError`` when they do not fit.
+
+    The grid of :func:`formation` first (what every fleet that fits it has always had); when it
+    does not fit or is not valid (a long grid's ``lambda2`` falls below ``lambda2_min``, or it
+    leaves the workspace), the :func:`_packed_formation` that fits with the highest ``lambda2``.
+    """
     lo, hi = bounds.lo, bounds.hi
     ext = hi - lo
     margin = 1.0  # m from the walls of the workspace to the formation's outer robots
     # each formation may take 45 % of the length (so start and goal, in opposite corners, never
     # overlap) and the whole width between the margins
     max_extent = (0.45 * float(ext[0]) - margin, float(ext[1]) - 2 * margin)
-    off = formation(n_robots, max_extent=max_extent)
     z0 = float(lo[2]) + min(1.5, 0.35 * float(ext[2]))
+    free = GCMModel(params, ObstacleField(()), bounds)
+    try:
+        return _grid_formation(free, n_robots, z0, max_extent, margin)
+    except ValueError as e:
+        packed = _packed_formation(free, n_robots, z0, max_extent, margin)
+        if packed is None:
+            raise ValueError(f"{e} (nor does any packed lattice fit)") from None
+        return packed
+
+
+def _grid_formation(
+    free: GCMModel, n_robots: int, z0: float, max_extent: tuple[float, float], margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The start and goal of :func:`formation`'s grid, or ``ValueError`` saying why not."""
+    assert free.bounds is not None
+    lo, hi = free.bounds.lo, free.bounds.hi
+    ext = hi - lo
+    off = formation(n_robots, max_extent=max_extent)
     top = z0 + float(off[:, 2].max())
     if top > float(hi[2]) - 0.3:
         raise ValueError(
@@ -120,19 +144,77 @@ def _fleet_formation(
             f"{2 * half[0]:.2f} x {2 * half[1]:.2f} m) overlap in a "
             f"{float(ext[0]):g} x {float(ext[1]):g} m workspace"
         )
-    heading = round(math.degrees(math.atan2(*(c_goal - c_start)[::-1])), 1)
-    start = np.zeros((n_robots, 4))
-    goal = np.zeros((n_robots, 4))
-    for q, c in ((start, c_start), (goal, c_goal)):
-        q[:, :2] = np.round(c + off[:, :2], 3)
-        q[:, 2] = np.round(z0 + off[:, 2], 3)
-        q[:, 3] = math.radians(heading)
-    free = GCMModel(params, ObstacleField(()), bounds)
+    start, goal = _corners(off, c_start, c_goal, z0)
     for key, q in (("start", start), ("goal", goal)):
         why = free.explain_invalid(q)
         if why is not None:
             raise ValueError(f"the {n_robots}-robot {key} formation is not valid: {why}")
     return start, goal
+
+
+def _corners(
+    off: np.ndarray, c_start: np.ndarray, c_goal: np.ndarray, z0: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal (N, 4): the offsets ``off`` (N, 3) about the two centres, facing the goal."""
+    heading = round(math.degrees(math.atan2(*(c_goal - c_start)[::-1])), 1)
+    n = len(off)
+    start = np.zeros((n, 4))
+    goal = np.zeros((n, 4))
+    for q, c in ((start, c_start), (goal, c_goal)):
+        q[:, :2] = np.round(c + off[:, :2], 3)
+        q[:, 2] = np.round(z0 + off[:, 2], 3)
+        q[:, 3] = math.radians(heading)
+    return start, goal
+
+
+def _packed_formation(
+    free: GCMModel, n_robots: int, z0: float, max_extent: tuple[float, float], margin: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The valid start and goal of the best packed lattice, or ``None`` if none is valid.
+
+    Lattices of ``cols x rows x layers`` slots (filled layer by layer, row by row) that fit
+    ``max_extent`` and the height, the horizontal step from the model (at most the preferred
+    distance ``d_0``, and short enough that diagonal neighbours stay within full range
+    ``d_1``), the vertical step ``dz_max + 0.2`` (no downwash keep-out between layers). Of
+    those whose start and goal are valid, the one with the highest ``lambda2`` (ties: the
+    first in the order of enumeration), so the choice is the same on every call.
+    """
+    prm, bounds = free.params, free.bounds
+    assert bounds is not None
+    spacing = math.floor(100 * min(prm.d_0, prm.d_1 / math.sqrt(2) - 0.05)) / 100
+    layer_step = prm.dz_max + 0.2
+    if spacing <= prm.dxy_max or layer_step > prm.d_1:  # no lattice links without a keep-out
+        return None
+    lo, hi = bounds.lo, bounds.hi
+    cap_cols = int(max(max_extent[0], 0.0) // spacing) + 1
+    cap_rows = int(max(max_extent[1], 0.0) // spacing) + 1
+    cap_layers = int(max(float(hi[2]) - 0.3 - z0, 0.0) // layer_step) + 1
+    options = []
+    for layers in range(1, cap_layers + 1):
+        for rows in range(1, cap_rows + 1):
+            cols = math.ceil(n_robots / (layers * rows))
+            if cols > cap_cols or (layers - 1) * rows * cols >= n_robots:
+                continue  # too wide, or an empty top layer
+            k = np.arange(n_robots)
+            layer, slot = np.divmod(k, rows * cols)
+            off = np.stack(
+                [(slot % cols) * spacing, (slot // cols) * spacing, layer * layer_step], axis=1
+            )
+            box_lo, box_hi = off[:, :2].min(axis=0), off[:, :2].max(axis=0)
+            c_start = lo[:2] + margin - box_lo
+            c_goal = hi[:2] - margin - box_hi
+            if np.all(c_goal - c_start < box_hi - box_lo + 1.0):
+                continue  # start and goal would overlap
+            options.append(_corners(off.astype(float), c_start, c_goal, z0))
+    if not options:
+        return None
+    starts = np.stack([s for s, _ in options])
+    goals = np.stack([g for _, g in options])
+    lam_s, _, ok_s = free.evaluate_state(starts)
+    lam_g, _, ok_g = free.evaluate_state(goals)
+    score = np.where(ok_s & ok_g, np.minimum(lam_s, lam_g), -np.inf)
+    best = int(np.argmax(score))
+    return options[best] if np.isfinite(score[best]) else None
 
 
 def _draw_tree(
@@ -213,7 +295,10 @@ def generate_forest(
         seed: a non-negative integer or a ``numpy.random.Generator`` (used as is).
         size: workspace extent (x, y, z), m; the workspace spans ``[0, size]``.
         density: trees and rocks per square metre of ground (0.06 puts 24 on 20 x 20 m).
-        n_robots: fleet size, at least 2 (a grid formation, see :func:`formation`).
+        n_robots: fleet size, 2 to :data:`MAX_ROBOTS` (a grid formation, see :func:`formation`;
+            a packed lattice in as many layers as the height allows where that grid is not
+            valid). Every size in that range gets a valid start and goal in the default
+            20 x 20 x 5 m workspace (``tests/test_generate.py`` checks each).
         name: scenario name; default ``forest-s{seed}`` (``forest-generated`` for a Generator).
         tree_fraction: probability that an obstacle is a tree rather than a rock.
         crown_prob: probability that a tree has a sphere crown.
@@ -229,8 +314,12 @@ def generate_forest(
         ValueError: bad arguments, or a fleet that does not fit the workspace.
     """
     rng = _rng(seed)
-    if isinstance(n_robots, bool) or not isinstance(n_robots, (int, np.integer)) or n_robots < 2:
-        raise ValueError(f"n_robots must be an integer >= 2, got {n_robots!r}")
+    if (
+        isinstance(n_robots, bool)
+        or not isinstance(n_robots, (int, np.integer))
+        or not 2 <= n_robots <= MAX_ROBOTS
+    ):
+        raise ValueError(f"n_robots must be an integer in [2, {MAX_ROBOTS}], got {n_robots!r}")
     ext = np.asarray(size, dtype=float).reshape(-1)
     if ext.shape != (3,) or not np.all(np.isfinite(ext)) or np.any(ext <= 0):
         raise ValueError(f"size must be 3 positive finite numbers (x, y, z in m), got {size!r}")

@@ -29,7 +29,29 @@ from matplotlib.patches import Circle, Polygon, Rectangle
 if TYPE_CHECKING:
     from gcm_env.scenario import Scenario
 
-__all__ = ["Renderer"]
+__all__ = ["MAX_RENDER_SIDE", "MIN_RENDER_SIDE", "Renderer", "check_render_size"]
+
+MIN_RENDER_SIDE = 64  # pixels
+MAX_RENDER_SIDE = 4096  # pixels: a 4096 x 4096 RGB frame is 48 MiB (matplotlib draws RGBA)
+
+
+def check_render_size(width: Any, height: Any) -> tuple[int, int]:
+    """``(width, height)`` as integers, or ``ValueError`` in one line unless each is an integer
+    from :data:`MIN_RENDER_SIDE` to :data:`MAX_RENDER_SIDE` pixels."""
+    out = []
+    for v in (width, height):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer | float | np.floating):
+            raise ValueError(f"render size must be integers, got {width!r} x {height!r}")
+        if not (math.isfinite(v) and float(v).is_integer()):
+            raise ValueError(f"render size must be integers, got {width!r} x {height!r}")
+        out.append(int(v))
+    if not all(MIN_RENDER_SIDE <= v <= MAX_RENDER_SIDE for v in out):
+        raise ValueError(
+            f"render size must be {MIN_RENDER_SIDE} to {MAX_RENDER_SIDE} pixels a side, "
+            f"got {out[0]} x {out[1]}"
+        )
+    return out[0], out[1]
+
 
 Mode = Literal["rgb_array", "human"]
 Views = Literal["auto", "top", "top+side"]
@@ -113,8 +135,7 @@ class Renderer:
         human_backend: HumanBackend = "auto",
         fps: float = 0.0,
     ) -> None:
-        if int(width) < 64 or int(height) < 64:
-            raise ValueError(f"width and height must be at least 64 pixels, got {width}x{height}")
+        width, height = check_render_size(width, height)
         if views not in ("auto", "top", "top+side"):
             raise ValueError(f"views must be 'auto', 'top' or 'top+side', got {views!r}")
         if human_backend not in ("auto", "pygame", "matplotlib"):

@@ -14,7 +14,6 @@ import math
 import os
 import reprlib
 import sys
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -50,7 +49,7 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class GCMParams:
-    """Parameters of the generalized-connectivity model (gcm-model.md, paper's Table I).
+    """Parameters of the generalized-connectivity model (docs/gcm-model.md, paper's Table I).
 
     Distances in metres. Names are the ones used in scenario files under ``gcm:``.
     """
@@ -345,7 +344,9 @@ def scenario_from_dict(data: Any, *, source: str = "<dict>", check: bool = True)
     Args:
         data: the mapping, as in ``scenarios/*.yaml``.
         source: what to call it in error messages (a file path).
-        check: verify that start and goal are valid configurations of the GCM model.
+        check: verify that start and goal are valid configurations of the GCM model
+            (:func:`gcm_env.connectivity.check_scenario`, which loads the model); with
+            ``False`` this is pure parsing and validation, without numba or the model.
 
     Raises:
         ScenarioError: naming ``source``, the key path and the offending value.
@@ -408,26 +409,19 @@ def scenario_from_dict(data: Any, *, source: str = "<dict>", check: bool = True)
         source=source,
     )
     if check:
-        if _start_goal_check is None:
-            raise RuntimeError("no start/goal check installed: import gcm_env first")
-        _start_goal_check(scenario)
+        # The check is the model's (it imports this module, so it is imported here, on use):
+        # parsing above stays free of numba, and the result does not depend on import order.
+        from gcm_env.connectivity import check_scenario
+
+        check_scenario(scenario)
     return scenario
 
 
-# The start/goal check needs the GCM model, which imports this module. The package root
-# (gcm_env/__init__.py) installs gcm_env.connectivity.check_scenario here, so this module
-# imports no part of the model.
-_start_goal_check: Callable[[Scenario], None] | None = None
-
-
-def set_start_goal_check(check: Callable[[Scenario], None]) -> None:
-    """Install the function ``check=True`` calls: it raises ScenarioError for a bad start/goal."""
-    global _start_goal_check
-    _start_goal_check = check
-
-
 def load_scenario(name_or_path: str | os.PathLike, *, check: bool = True) -> Scenario:
-    """Load a shipped scenario by name (``academic``) or any YAML file by path."""
+    """Load a shipped scenario by name (``academic``) or any YAML file by path.
+
+    ``check``: as in :func:`scenario_from_dict` (``False``: parse and validate only).
+    """
     p = Path(name_or_path)
     if p.suffix not in (".yaml", ".yml") and not p.exists():
         shipped = SCENARIO_DIR / f"{name_or_path}.yaml"

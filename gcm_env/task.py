@@ -35,7 +35,7 @@ w_margin]``. Hence, whatever the start:
 
 :meth:`TaskConfig.reward_bound_holds` checks both; the v1 defaults give 50 > 27.1 and 25 > 16.1.
 
-An episode terminates on a **violation** of a hard requirement of the GCM model (gcm-model.md,
+An episode terminates on a **violation** of a hard requirement of the GCM model (docs/gcm-model.md,
 section 2), as the model itself defines it (:meth:`~gcm_env.connectivity.GCMModel.violations`): a
 robot within ``d_m`` of an obstacle (``"obstacle"``), two robots inside each other's alpha
 cylinder, i.e. ``dxy <= dxy_min`` and ``|dz| <= dz_min`` (``"robot_collision"``), or a robot out of
@@ -59,14 +59,17 @@ import numpy as np
 from numba import njit
 
 from gcm_env.scenario import Scenario
-from gcm_env.world import RAY_PATTERNS, WorldState
+from gcm_env.world import WorldConfig, WorldState
 
 __all__ = [
     "CAUSES",
+    "NEIGHBOUR_SLOT",
+    "VIOLATION_CAUSES",
     "EpisodeTrack",
     "Outcome",
     "Task",
     "TaskConfig",
+    "is_violation",
     "sample_start",
     "sample_starts",
 ]
@@ -83,6 +86,19 @@ CAUSES: tuple[str, ...] = (
 )
 _SUCCESS = 5
 _CAUSE_ARRAY = np.array(CAUSES, dtype=object)
+
+#: The causes an evaluation counts as violations: every termination but success. That takes in
+#: ``"goal_without_connectivity"`` (no penalty in the reward, but the fleet lost ``lambda2``);
+#: ``""`` is a running episode or, at its end, the time limit.
+VIOLATION_CAUSES: tuple[str, ...] = tuple(c for c in CAUSES if c not in ("", "success"))
+
+#: Length of one neighbour slot of the per-robot observation: offset (3), ``A_ij``, mask.
+NEIGHBOUR_SLOT = 5
+
+
+def is_violation(cause: str) -> bool:
+    """Whether an episode that ended with ``cause`` (a :data:`CAUSES` entry) is a violation."""
+    return cause not in ("", "success")
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -226,15 +242,19 @@ def _central_kernel(q, vel, goal, lo, inv_ext, inv_vmax, rays, inv_range, offset
 
 
 @njit(cache=True)
-def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range, out, col):
-    """Own alpha, lambda2 and neighbour slots into out[m, i, col:] (see Task.observe_agents)."""
+def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range, out, col,
+                      with_lambda):  # fmt: skip
+    """Own alpha, lambda2 (unless not with_lambda) and neighbour slots into out[m, i, col:]
+    (see Task.observe_agents)."""
     m_count, n = offsets.shape[0], offsets.shape[1]
     inv_range = 1.0 / d_range
     for m in range(m_count):
         for i in range(n):
             out[m, i, col] = _clean(alpha[m, i])
-            out[m, i, col + 1] = _clean(lam[m] * inv_n)
-            c = col + 2
+            c = col + 1
+            if with_lambda:
+                out[m, i, c] = _clean(lam[m] * inv_n)
+                c += 1
             for j in range(n):
                 if j == i:
                     continue
@@ -244,17 +264,18 @@ def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range,
                     out[m, i, c + 3] = _clean(adjacency[m, i, j])
                     out[m, i, c + 4] = 1.0
                 else:
-                    for a in range(5):
+                    for a in range(NEIGHBOUR_SLOT):
                         out[m, i, c + a] = 0.0
-                c += 5
+                c += NEIGHBOUR_SLOT
 
 
 @dataclass(frozen=True)
 class TaskConfig:
-    """Reward weights, termination rules and sensor settings of the task.
+    """Reward weights and termination rules of the task.
 
     ``TaskConfig()`` is the v0 task (the ``-v0`` ids), :meth:`TaskConfig.v1` the learnable v1
-    task (the ``-v1`` ids); see the module docstring for the reward and its bound.
+    task (the ``-v1`` ids); see the module docstring for the reward and its bound. The range
+    sensor is the world's (:class:`~gcm_env.world.WorldConfig`).
 
     Attributes:
         w_cost: weight of the GCM cost term ``-c(lambda2)/c_max`` (per step, or per ``horizon``
@@ -271,13 +292,6 @@ class TaskConfig:
         goal_tolerance: success radius around each robot's goal position, m.
         terminate_on_low_lambda2: also terminate (with the penalty) when
             ``lambda2 < lambda2_min``.
-        ray_range: range cap of the range sensor, m; readings are divided by it.
-        rays_see_bounds: whether the range sensor also sees the walls of the bounds box.
-        rays: the range sensor's directions, a name of :data:`gcm_env.world.RAY_PATTERNS`:
-            ``"cube"`` (default: the 6 axes and 8 cube diagonals, 14 readings per robot) or
-            ``"ring"`` (a lidar-like pattern of 34: 16 horizontal, 8 tilted up, 8 down, up and
-            down; :func:`gcm_env.world.ring_ray_directions`). It sets the ``rays`` slices of
-            the observations, so a policy runs only with the pattern it was trained on.
         neighbour_range: radius within which a robot observes another (per-robot observations),
             m; None means the scenario's communication range ``D``.
         progress_scale: ``"metre"`` (v0: reward per metre) or ``"start_distance"`` (v1: per
@@ -295,6 +309,10 @@ class TaskConfig:
         safety_cost_info: ``info["cost"]`` is the constraint cost, 1.0 when ``lambda2 <
             lambda2_min`` else 0.0 (Safety-Gymnasium convention, v1); False keeps the GCM cost
             ``c(lambda2)`` there (v0). The GCM cost is always in ``info["gcm_cost"]``.
+        local_only: the per-robot observations hold only what a robot senses and what its
+            neighbours within range pass it: no ``lambda2`` entry (the fleet's connectivity is
+            global knowledge), so ``agent_obs_dim`` is one less. The centralised observation
+            is the whole fleet's and keeps it.
     """
 
     w_cost: float = 1.0
@@ -304,9 +322,6 @@ class TaskConfig:
     violation_penalty: float = 10.0
     goal_tolerance: float = 0.3
     terminate_on_low_lambda2: bool = False
-    ray_range: float = 2.0
-    rays_see_bounds: bool = True
-    rays: str = "cube"
     neighbour_range: float | None = None
     progress_scale: str = "metre"
     horizon: int | None = None
@@ -314,10 +329,12 @@ class TaskConfig:
     bounds_margin: float = 0.0
     w_margin: float = 0.0
     safety_cost_info: bool = False
+    local_only: bool = False
 
     @classmethod
-    def v1(cls, horizon: int = 1000, **overrides) -> TaskConfig:
-        """The learnable task of the ``-v1`` ids, for episodes of at most ``horizon`` steps."""
+    def v1(cls, horizon: int, **overrides) -> TaskConfig:
+        """The learnable task of the ``-v1`` ids, for episodes of at most ``horizon`` steps
+        (the envs pass their episode length, :mod:`gcm_env.envs.registration`'s table)."""
         values = dict(
             w_cost=5.0,
             w_progress=10.0,
@@ -358,14 +375,9 @@ class TaskConfig:
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0:
                 raise ValueError(f"TaskConfig.{name} must be finite and >= 0, got {v!r}")
-        for name in ("goal_tolerance", "ray_range"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"TaskConfig.{name} must be finite and > 0, got {v!r}")
-        if self.rays not in RAY_PATTERNS:
-            raise ValueError(
-                f"TaskConfig.rays must be one of {sorted(RAY_PATTERNS)}, got {self.rays!r}"
-            )
+        v = self.goal_tolerance
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"TaskConfig.goal_tolerance must be finite and > 0, got {v!r}")
         r = self.neighbour_range
         if r is not None and not (np.isfinite(r) and r > 0):
             raise ValueError(f"TaskConfig.neighbour_range must be > 0 or None, got {r!r}")
@@ -373,6 +385,10 @@ class TaskConfig:
             raise ValueError(
                 "TaskConfig.progress_scale must be 'metre' or 'start_distance', got "
                 f"{self.progress_scale!r}"
+            )
+        if not isinstance(self.local_only, (bool, np.bool_)):
+            raise ValueError(
+                f"TaskConfig.local_only must be true or false, got {self.local_only!r}"
             )
         h = self.horizon
         if h is not None and (isinstance(h, bool) or int(h) != h or h < 1):
@@ -426,7 +442,8 @@ class Task:
         scenario: the problem; its goal formation and bounds define the task.
         config: weights and rules (defaults: :class:`TaskConfig`).
         v_max: the dynamics' speed scale, m/s (velocities are divided by it).
-        n_rays: number R of range readings per robot.
+        n_rays: number R of range readings per robot (the world's, ``World.n_rays``).
+        ray_range: the range sensor's cap, m (readings are divided by it; the world's).
         action_dim: command components per robot (normalises the v1 action penalty).
 
     Attributes:
@@ -441,12 +458,14 @@ class Task:
         *,
         v_max: float = 1.0,
         n_rays: int = 14,
+        ray_range: float = WorldConfig.ray_range,
         action_dim: int = 4,
     ) -> None:
         self.scenario = scenario
         self.config = config if config is not None else TaskConfig()
         self.n_robots = n = scenario.n_robots
         self.n_rays = int(n_rays)
+        self.ray_range = float(ray_range)
         self.v_max = float(v_max)
         gcm = scenario.gcm
         self.c_max = gcm.c_max
@@ -498,8 +517,8 @@ class Task:
             ("yaw_sin_cos", 2),
             ("rays", r),
             ("alpha", 1),
-            ("lambda2", 1),
-            ("neighbours", 5 * (n - 1)),
+            *((("lambda2", 1),) if not cfg.local_only else ()),
+            ("neighbours", NEIGHBOUR_SLOT * (n - 1)),
         )
         self.agent_obs_dim = sum(k for _, k in self.agent_obs_layout)
 
@@ -527,7 +546,7 @@ class Task:
             self._inv_extent,
             1.0 / self.v_max,
             self._rays(s),
-            1.0 / self.config.ray_range,
+            1.0 / self.ray_range,
         )
 
     def observe(self, s: WorldState) -> np.ndarray:
@@ -582,7 +601,8 @@ class Task:
         ``rays``         R         its range readings ``/ ray_range``
         ``alpha``        1         its own ``alpha_i``
         ``lambda2``      1         ``lambda2 / N`` (the team's connectivity, which robots can
-                                   estimate by a distributed power iteration)
+                                   estimate by a distributed power iteration); absent with
+                                   ``TaskConfig.local_only``
         ``neighbours``   5(N-1)    one slot per other robot j, in index order: ``(p_j - p_i)
                                    / D`` (3), ``A_ij`` (1), mask (1); zeros with mask 0 when
                                    ``|p_j - p_i| >= D``
@@ -606,6 +626,7 @@ class Task:
             self.neighbour_range,
             out,
             11 + self.n_rays,
+            not self.config.local_only,
         )
         return out.reshape(b + (n, self.agent_obs_dim))
 

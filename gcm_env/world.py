@@ -26,7 +26,15 @@ from gcm_env.dynamics.base import Dynamics
 from gcm_env.geometry import ObstacleField
 from gcm_env.scenario import Scenario
 
-__all__ = ["RAY_PATTERNS", "World", "WorldState", "default_ray_directions", "ring_ray_directions"]
+__all__ = [
+    "RAY_PATTERNS",
+    "SENSOR_KEYS",
+    "World",
+    "WorldConfig",
+    "WorldState",
+    "default_ray_directions",
+    "ring_ray_directions",
+]
 
 
 @njit(cache=True, nogil=True)
@@ -110,8 +118,49 @@ def ring_ray_directions(n_azimuth: int = 16, tilt_deg: float = 35.0) -> np.ndarr
     return np.concatenate(rings)
 
 
-#: The range-sensor patterns a :class:`~gcm_env.task.TaskConfig` can name (``rays=``).
+#: The range-sensor patterns a :class:`WorldConfig` can name (``rays=``).
 RAY_PATTERNS = {"cube": default_ray_directions, "ring": ring_ray_directions}
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The world's range sensor (the envs' ``world_config``; every robot carries the same one).
+
+    Attributes:
+        rays: the sensor's directions, a name of :data:`RAY_PATTERNS`: ``"cube"`` (default: the
+            6 axes and 8 cube diagonals, 14 readings per robot) or ``"ring"`` (a lidar-like
+            pattern of 34: 16 horizontal, 8 tilted up, 8 down, up and down;
+            :func:`ring_ray_directions`). It sets the ``rays`` slices of the observations, so a
+            policy runs only with the pattern it was trained on.
+        ray_range: range cap of the sensor, m (> 0); the observations divide readings by it.
+        rays_see_bounds: whether the sensor also sees the walls of the bounds box.
+    """
+
+    rays: str = "cube"
+    ray_range: float = 2.0
+    rays_see_bounds: bool = True
+
+    def __post_init__(self) -> None:
+        if self.rays not in RAY_PATTERNS:
+            raise ValueError(
+                f"WorldConfig.rays must be one of {sorted(RAY_PATTERNS)}, got {self.rays!r}"
+            )
+        r = self.ray_range
+        if isinstance(r, bool | str) or not (np.isfinite(r) and r > 0):
+            raise ValueError(f"WorldConfig.ray_range must be finite and > 0, got {r!r}")
+        if not isinstance(self.rays_see_bounds, bool | np.bool_):
+            raise ValueError(
+                f"WorldConfig.rays_see_bounds must be true or false, got {self.rays_see_bounds!r}"
+            )
+
+    def ray_directions(self) -> np.ndarray:
+        """(R, 3) unit directions of the pattern ``rays``."""
+        return RAY_PATTERNS[self.rays]()
+
+
+#: The :class:`WorldConfig` fields that ``task_config`` carried before they moved to the world
+#: (saved models and datasets record ``task_config={"rays": "ring"}``; the envs map them over).
+SENSOR_KEYS: tuple[str, ...] = ("rays", "ray_range", "rays_see_bounds")
 
 
 @dataclass
@@ -168,6 +217,8 @@ class World:
         ray_range: range cap of the sensor, m (> 0).
         rays_see_bounds: whether the range sensor also sees the walls of the bounds box.
         model: a prebuilt GCM model of ``scenario`` (built from the scenario if None).
+
+    :meth:`from_config` builds the world of a :class:`WorldConfig` (what the envs do).
     """
 
     def __init__(
@@ -176,8 +227,8 @@ class World:
         dynamics: Dynamics,
         *,
         ray_directions: np.ndarray | None = None,
-        ray_range: float = 2.0,
-        rays_see_bounds: bool = True,
+        ray_range: float = WorldConfig.ray_range,
+        rays_see_bounds: bool = WorldConfig.rays_see_bounds,
         model: GCMModel | None = None,
     ) -> None:
         n = scenario.n_robots
@@ -207,6 +258,31 @@ class World:
         self._thread_min: int | None = None  # see use_threads
         self._pool: ThreadPoolExecutor | None = None
         self._pool_pid = 0
+
+    @classmethod
+    def from_config(
+        cls,
+        scenario: Scenario,
+        dynamics: Dynamics,
+        config: WorldConfig | None = None,
+        *,
+        model: GCMModel | None = None,
+    ) -> World:
+        """The world whose range sensor ``config`` describes (default :class:`WorldConfig`)."""
+        cfg = config if config is not None else WorldConfig()
+        return cls(
+            scenario,
+            dynamics,
+            ray_directions=cfg.ray_directions(),
+            ray_range=cfg.ray_range,
+            rays_see_bounds=cfg.rays_see_bounds,
+            model=model,
+        )
+
+    @property
+    def n_rays(self) -> int:
+        """Range readings per robot (0 without a sensor)."""
+        return 0 if self.ray_directions is None else len(self.ray_directions)
 
     @property
     def batch_shape(self) -> tuple[int, ...]:

@@ -148,7 +148,12 @@ def test_database_has_ompl_tables_and_the_post_processing(tmp_path):
 
 def test_move3d_preset_and_both_acceptance_measures(tmp_path):
     assert PRESETS["move3d"] == ("trrt-mono", "gcm", MOVE3D)
-    assert MOVE3D == {"bidirectional": False, "connect": "direct", "goal_climb": False}
+    assert MOVE3D == {
+        "bidirectional": False,
+        "connect": "direct",
+        "goal_climb": False,
+        "restarts": False,  # the paper's single search
+    }
     db = tmp_path / "b.db"
     run(db, ["move3d+samples", "move3d-standard+samples"], seeds=[0], max_iterations=500)
     for r in runs_of(db):

@@ -17,7 +17,7 @@ from gcm_env.scenario import list_scenarios, load_scenario
 
 REPO = Path(__file__).resolve().parent.parent
 
-# A regular tetrahedron of side 2 (gcm-model.md sanity values: lambda2 = 4, cost = 2.237).
+# A regular tetrahedron of side 2 (docs/gcm-model.md sanity values: lambda2 = 4, cost = 2.237).
 TETRA = "2,2,1;4,2,1;3,3.7320508,1;3,2.5773503,2.6329932"
 
 

@@ -13,7 +13,9 @@ from baselines.policies.controllers import (
     GoToGoal,
     GradientAscent,
     PotentialField,
+    PredictiveDetour,
     PredictiveField,
+    _detour,
 )
 from gcm_env.connectivity import GCMModel
 
@@ -134,3 +136,34 @@ def test_prediction_of_one_step_matches_the_env(env_id):
     tol = 1e-12 if "Planar" not in env_id else 5e-3  # pymunk: sub-steps, contacts
     np.testing.assert_allclose(guess[:, :2], sim.state.q[:, :2], atol=tol)
     np.testing.assert_allclose(guess[:, 3], sim.state.q[:, 3], atol=2 * tol)
+
+
+def test_detour_is_a_horizontal_tangent_on_the_side_already_taken():
+    away = np.array([1.0, 0.0, 0.0])  # the obstacle lies along -x
+    left = _detour(np.array([-1.0, 0.3, 0.2]), away)
+    np.testing.assert_allclose(left, [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(_detour(np.array([-1.0, -0.3, 0.0]), away), [0.0, -1.0, 0.0])
+    np.testing.assert_allclose(_detour(np.array([-1.0, 0.0, 0.0]), away), [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(_detour(np.array([0.0, 0.0, -1.0]), np.eye(3)[2]), 0.0)
+
+
+def test_predictive_detour_passes_the_tree_that_stalls_three_robots():
+    """3 robots meet a tree head-on (training seed 0, ring sensor): the predictive field stalls
+    in front of it; with the detour the fleet goes round and reaches the goal."""
+    env = gym.make(
+        "gcm_env/RandomForest-v1",
+        start_noise=0.1,
+        task_config={"rays": "ring"},
+        generator_kwargs={"n_robots": 3},
+        max_episode_steps=600,
+    )
+    causes = []
+    for policy in (PredictiveField(), PredictiveDetour()):
+        obs, _ = env.reset(seed=0)
+        policy.reset(env, 0)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(policy.act(obs))
+            done = terminated or truncated
+        causes.append(info["termination_cause"])
+    assert causes == ["", "success"]

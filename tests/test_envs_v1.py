@@ -55,9 +55,9 @@ def test_v1_ids_registered_for_every_v0_id():
 
 
 def test_v1_config_satisfies_the_reward_bound_and_v0_does_not():
-    assert TaskConfig.v1().reward_bound_holds()
+    assert TaskConfig.v1(1000).reward_bound_holds()
     assert not TaskConfig().reward_bound_holds()
-    assert not TaskConfig.v1(success_bonus=20.0).reward_bound_holds()
+    assert not TaskConfig.v1(1000, success_bonus=20.0).reward_bound_holds()
 
 
 def test_reward_bound_on_the_worst_cases():

@@ -44,7 +44,7 @@ def test_env_limits_follow_the_dynamics():
     env = gym.make("gcm_env/PlanarAcademicDiffDrive-v0")
     env.reset(seed=0)
     dyn = env.unwrapped.sim.dynamics
-    assert env_limits(dyn).yaw_acc_max == pytest.approx(dyn.yaw_accel_max)
+    assert env_limits(dyn).yaw_acc_max == pytest.approx(dyn.yaw_acc_max)
 
 
 def test_reset_needs_a_reset_gcm_env():

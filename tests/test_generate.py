@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gcm_env.connectivity import GCMModel
-from gcm_env.generate import formation, generate_forest
+from gcm_env.generate import MAX_ROBOTS, formation, generate_forest
 from gcm_env.geometry import ObstacleField
 from gcm_env.scenario import (
     Cylinder,
@@ -159,3 +159,45 @@ def test_zero_density_is_empty():
     s = generate_forest(0, density=0.0, n_robots=3)
     assert s.obstacles == ()
     _assert_valid(s)
+
+
+def test_every_accepted_fleet_size_gets_a_valid_start_and_goal():
+    """Issue 18: each n_robots from 2 to MAX_ROBOTS in the default workspace (RandomForest's),
+    one formation check per size; the same formation on every call."""
+    for n in range(2, MAX_ROBOTS + 1):
+        s = generate_forest(n, n_robots=n, density=0.0)
+        assert s.n_robots == n
+        _assert_valid(s)
+        assert np.ptp(s.start[:, :2], axis=0).max() < 20 and s.start[:, 0].max() < 10
+    again = generate_forest(1, n_robots=64, density=0.0)
+    np.testing.assert_array_equal(again.start, generate_forest(2, n_robots=64, density=0.0).start)
+    with pytest.raises(ValueError, match=r"n_robots must be an integer in \[2, 100\]"):
+        generate_forest(0, n_robots=MAX_ROBOTS + 1)
+
+
+def test_grid_formation_kept_where_valid():
+    """Sizes whose grid formation was valid keep it (trained policies and datasets rely on it);
+    64 robots, whose grid was not (lambda2 0.169), get a packed lattice in layers."""
+    for n in (3, 4, 6, 8, 48):
+        s = generate_forest(0, n_robots=n, density=0.0)
+        off = formation(n, max_extent=(8.0, 18.0))
+        np.testing.assert_allclose(
+            s.start[:, :3] - s.start[:, :3].mean(0), off - off.mean(0), atol=2e-3
+        )
+    s = generate_forest(0, n_robots=64, density=0.0)
+    assert len(np.unique(s.start[:, 2])) > 2
+    assert float(GCMModel.from_scenario(s).lambda2(s.start)) > 1.0
+
+
+@pytest.mark.parametrize("n_robots", [64, 80])
+def test_random_forest_env_makes_large_fleets(n_robots):
+    """The fleets of issue 18 on the env itself, obstacles included."""
+    import gymnasium as gym
+
+    import gcm_env  # noqa: F401
+
+    env = gym.make("gcm_env/RandomForest-v1", generator_kwargs={"n_robots": n_robots})
+    env.reset(seed=3)
+    sim = env.unwrapped.sim
+    assert sim.n_robots == n_robots
+    _assert_valid(sim.scenario)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,11 +16,9 @@ from baselines.planning.neb import (
     f_phi,
     k_is,
     neb_forces,
-    path_segments_valid,
     resample_path,
-    segment_configs,
 )
-from baselines.planning.space import FleetSpace
+from baselines.planning.space import FleetSpace, segment_configs
 from baselines.planning.validity import ValidityChecker
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import load_scenario
@@ -34,7 +34,23 @@ def problem():
     return s, model, space
 
 
-def _jagged_path(s, model, seed: int = 3, m: int = 25, sigma: float = 0.3) -> np.ndarray:
+@pytest.fixture(scope="module")
+def checker(problem):
+    _, model, space = problem
+    return ValidityChecker(model, space)
+
+
+@pytest.fixture(scope="module")
+def objective(problem):
+    _, model, space = problem
+    return GCMObjective(model, space)
+
+
+def _valid(checker, path) -> bool:
+    return bool(checker.check_path(path)[0])
+
+
+def _jagged_path(s, checker, seed: int = 3, m: int = 25, sigma: float = 0.3) -> np.ndarray:
     """A valid, jagged path: the start square translated 14 m along x, with noise."""
     rng = np.random.default_rng(seed)
     goal = s.start.copy()
@@ -45,30 +61,37 @@ def _jagged_path(s, model, seed: int = 3, m: int = 25, sigma: float = 0.3) -> np
     for k in range(1, m - 1):
         for _ in range(200):
             path[k, :, :3] = base[k, :, :3] + rng.normal(0.0, sigma, (len(s.start), 3))
-            if path_segments_valid(model, path[k - 1 : k + 1], 0.05).all():
+            if _valid(checker, path[k - 1 : k + 1]):
                 break
         else:
             path[k] = base[k]
-    assert path_segments_valid(model, path, 0.05).all()
+    assert _valid(checker, path)
     return path
 
 
 @pytest.fixture(scope="module")
-def jagged(problem):
-    s, model, _ = problem
-    return _jagged_path(s, model)
+def jagged(problem, checker):
+    s, _, _ = problem
+    return _jagged_path(s, checker)
 
 
 class FakeModel:
-    """The CostModel protocol only (no cost_and_validity): cost grows away from y = 5."""
+    """A model with ``GCMModel``'s ``evaluate`` and ``cost`` only: cost grows away from y = 5,
+    valid everywhere (the checker's space gives the bounds)."""
 
     def cost(self, q):
         p = np.asarray(q)[..., :3]
         return 1.0 + np.sum((p[..., 1] - 5.0) ** 2, axis=-1)
 
-    def is_valid(self, q):
-        p = np.asarray(q)[..., :3]
-        return np.all((p >= 0.0) & (p <= 10.0), axis=(-1, -2))
+    def evaluate(self, q):
+        c = self.cost(q)
+        return SimpleNamespace(lambda2=np.ones_like(c), cost=c, valid=np.ones(c.shape, bool))
+
+
+def _smoother(model, params=None, lo=0.0, hi=10.0, n_robots=2, fixed_height=None):
+    """NEB on ``model`` behind a checker and an objective in the box ``[lo, hi]^3``."""
+    space = FleetSpace(n_robots, np.full(3, lo), np.full(3, hi), fixed_height=fixed_height)
+    return NEBSmoother(ValidityChecker(model, space), GCMObjective(model, space), params)
 
 
 # ----------------------------------------------------------------------------- forces
@@ -128,9 +151,7 @@ def test_params_reject_bad_values():
 # ----------------------------------------------------------------------------- local paths
 
 
-def test_segment_configs_match_the_planner_checker(problem, jagged):
-    s, model, space = problem
-    checker = ValidityChecker(model, space)
+def test_segment_configs_match_the_planner_checker(jagged, checker):
     a, b = jagged[3], jagged[4]
     ours = segment_configs(a, b, 0.05)
     theirs = checker.motion_configs(a, b, include_start=True)
@@ -153,68 +174,65 @@ def test_resample_keeps_waypoints_and_bounds_spacing(jagged):
 
 
 @pytest.mark.parametrize("params", [NEBParams(), NEBParams.paper()], ids=["default", "paper"])
-def test_smoothing_keeps_path_valid_and_cuts_cost(problem, jagged, params):
+def test_smoothing_keeps_path_valid_and_cuts_cost(problem, checker, objective, jagged, params):
     s, model, space = problem
-    res = NEBSmoother(model, params).smooth(jagged, 10, np.random.default_rng(0))
+    sm = NEBSmoother(checker, objective, params)
+    res = sm.smooth(jagged, 10, np.random.default_rng(0))
     out = res.path
-    # re-checked independently of the smoother, with the planner's checker
+    # re-checked independently of the smoother, with a checker of its own
     ok, seg = ValidityChecker(model, space).check_path(out)
     assert ok, f"local path {seg} invalid"
     np.testing.assert_array_equal(out[0], jagged[0])
     np.testing.assert_array_equal(out[-1], jagged[-1])
-    np.testing.assert_array_equal(out[..., 3], NEBSmoother(model, params).prepare(jagged)[..., 3])
-    objective = GCMObjective(model, space)
+    np.testing.assert_array_equal(out[..., 3], sm.prepare(jagged)[..., 3])
     before, after = objective.path_cost(jagged).mean, objective.path_cost(out).mean
     assert after <= 0.8 * before, (before, after)
     # waypoint costs never grow
-    prepared = NEBSmoother(model, params).prepare(jagged)
+    prepared = sm.prepare(jagged)
     assert np.all(res.waypoint_costs <= model.cost(prepared) + 1e-9)
     np.testing.assert_allclose(res.waypoint_costs, model.cost(out))
     assert res.iterations == 10 and res.moves_applied > 0
     assert res.cost_history[-1] <= res.cost_history[0]
 
 
-def test_smoothing_is_deterministic_and_seed_dependent(problem, jagged):
-    _, model, _ = problem
-    sm = NEBSmoother(model)
+def test_smoothing_is_deterministic_and_seed_dependent(checker, objective, jagged):
+    sm = NEBSmoother(checker, objective)
     a = sm.smooth(jagged, 3, np.random.default_rng(7)).path
     b = sm.smooth(jagged, 3, np.random.default_rng(7)).path
     np.testing.assert_array_equal(a, b)
 
 
-def test_zero_iterations_returns_the_resampled_path(problem, jagged):
-    _, model, _ = problem
-    sm = NEBSmoother(model)
+def test_zero_iterations_returns_the_resampled_path(checker, objective, jagged):
+    sm = NEBSmoother(checker, objective)
     res = sm.smooth(jagged, 0, np.random.default_rng(0))
     np.testing.assert_array_equal(res.path, sm.prepare(jagged))
 
 
-def test_invalid_input_is_refused(problem, jagged):
-    _, model, _ = problem
+def test_invalid_input_is_refused(checker, objective, jagged):
     bad = jagged.copy()
     bad[5, 1, :3] = bad[5, 0, :3]  # two robots on top of each other
     with pytest.raises(ValueError, match="invalid"):
-        NEBSmoother(model).smooth(bad, 1, np.random.default_rng(0))
+        NEBSmoother(checker, objective).smooth(bad, 1, np.random.default_rng(0))
     with pytest.raises(ValueError, match="shape"):
-        NEBSmoother(model).smooth(jagged[:, :, :3], 1, np.random.default_rng(0))
+        NEBSmoother(checker, objective).smooth(jagged[:, :, :3], 1, np.random.default_rng(0))
 
 
-def test_protocol_only_model_is_smoothed():
-    """A model with just cost() and is_valid(): robots are pulled toward y = 5."""
+def test_any_model_behind_a_checker_is_smoothed():
+    """A model with just evaluate() and cost(): robots are pulled toward y = 5."""
     m = 12
     path = np.zeros((m, 2, 4))
     path[:, 0, 0] = np.linspace(1.0, 9.0, m)
     path[:, 1, 0] = np.linspace(1.0, 9.0, m)
     path[:, 0, 1], path[:, 1, 1] = 3.0, 7.5
     path[:, :, 2] = 5.0
-    model = FakeModel()
-    res = NEBSmoother(model, NEBParams.paper()).smooth(path, 5, np.random.default_rng(0))
-    assert np.all(path_segments_valid(model, res.path, 0.05))
+    sm = _smoother(FakeModel(), NEBParams.paper())
+    res = sm.smooth(path, 5, np.random.default_rng(0))
+    assert _valid(sm.checker, res.path)
     assert res.cost_history[-1] < 0.5 * res.cost_history[0]
     np.testing.assert_array_equal(res.path[0], path[0])
     np.testing.assert_array_equal(res.path[-1], path[-1])
     # the local-path rule refuses moves that lengthen the path more than they save
-    res = NEBSmoother(model).smooth(path, 5, np.random.default_rng(0))
+    res = _smoother(FakeModel()).smooth(path, 5, np.random.default_rng(0))
     assert res.moves_refused_local_cost > 0
     assert res.cost_history[-1] <= res.cost_history[0]
 
@@ -225,22 +243,45 @@ class SlabModel:
     def cost(self, q):
         return np.ones(np.asarray(q).shape[:-2])
 
-    def is_valid(self, q):
+    def evaluate(self, q):
         x = np.asarray(q)[..., 0, 0]
-        return ~((x > 0.51) & (x < 0.53))
+        c = self.cost(q)
+        return SimpleNamespace(lambda2=c, cost=c, valid=~((x > 0.51) & (x < 0.53)))
 
 
 def test_resampled_pieces_that_fail_the_check_are_kept_whole():
     path = np.zeros((2, 2, 4))
     path[1, :, 0] = 1.0
     path[:, 1, 1] = 1.0
-    model = SlabModel()
-    assert path_segments_valid(model, path, 0.05).all()
-    assert not path_segments_valid(model, resample_path(path, 0.4), 0.05).all()
-    sm = NEBSmoother(model, NEBParams(resample_step=0.4))
+    sm = _smoother(SlabModel(), NEBParams(resample_step=0.4), lo=-1.0, hi=2.0)
+    assert sm.checker.resolution == 0.05
+    assert _valid(sm.checker, path)
+    assert not _valid(sm.checker, resample_path(path, 0.4))
     np.testing.assert_array_equal(sm.prepare(path), path)
     res = sm.smooth(path, 2, np.random.default_rng(0))
-    assert path_segments_valid(model, res.path, 0.05).all()
+    assert _valid(sm.checker, res.path)
+
+
+def test_the_checker_gives_the_bounds_and_the_margin():
+    """Robots pulled toward y = 5 stop at the checker's bounds: with a margin, short of it."""
+    m = 12
+    path = np.zeros((m, 2, 4))
+    path[:, :, 0] = np.linspace(1.0, 9.0, m)[:, None]
+    path[:, 0, 1], path[:, 1, 1] = 1.0, 2.0
+    path[:, :, 2] = 1.0
+    model = FakeModel()
+    space = FleetSpace(2, np.zeros(3), np.array([10.0, 4.0, 10.0]))
+    top = {}
+    for margin in (0.0, 0.5):
+        shrunk = replace(space, lo=space.lo + margin, hi=space.hi - margin)
+        sm = NEBSmoother(
+            ValidityChecker(model, shrunk), GCMObjective(model, space), NEBParams.paper()
+        )
+        res = sm.smooth(path, 5, np.random.default_rng(0))
+        assert _valid(sm.checker, res.path)
+        top[margin] = float(res.path[:, :, 1].max())
+    assert top[0.5] <= 4.0 - 0.5
+    assert top[0.0] > 4.0 - 0.5  # without the margin the robots go further toward y = 5
 
 
 def test_a_robot_that_stands_still_is_searched_in_the_horizontal_plane():
@@ -250,7 +291,7 @@ def test_a_robot_that_stands_still_is_searched_in_the_horizontal_plane():
     path[:, 0, 1] = 5.0
     path[:, 1, :3] = [5.0, 7.0, 5.0]  # robot 1 never moves
     path[:, :, 2] = 5.0
-    res = NEBSmoother(FakeModel(), NEBParams.paper()).smooth(path, 3, np.random.default_rng(0))
+    res = _smoother(FakeModel(), NEBParams.paper()).smooth(path, 3, np.random.default_rng(0))
     assert np.all(np.isfinite(res.path))
     moved = res.path[1:-1, 1, :3] - path[0, 1, :3]
     assert np.any(np.abs(moved[:, 1]) > 0)  # pulled toward y = 5
@@ -265,8 +306,9 @@ def test_planar_smoothing_keeps_the_robots_on_their_plane():
     height = problem.space.fixed_height
     path, st = plan_once(problem, 0, time_limit=None, max_iterations=200_000)  # no wall budget
     assert path is not None and np.allclose(path[..., 2], height)
-    params = NEBParams(resolution=problem.checker.resolution, planar=True)
-    res = NEBSmoother(problem.model, params).smooth(path, 3, np.random.default_rng(0))
+    sm = NEBSmoother(problem.checker, problem.objective)
+    assert sm.planar  # from the checker's space
+    res = sm.smooth(path, 3, np.random.default_rng(0))
     np.testing.assert_allclose(res.path[..., 2], height)
     assert problem.checker.check_path(res.path)[0]
     before = problem.objective.path_cost(path).mean
@@ -274,9 +316,13 @@ def test_planar_smoothing_keeps_the_robots_on_their_plane():
 
 
 def test_planar_forces_are_horizontal():
-    prm = NEBParams(planar=True)
+    prm = NEBParams()
     dirs, f2, f3 = neb_forces(
-        np.array([0.0, 0, 0.5]), np.array([1.0, 0.8, 0.5]), np.array([2.0, 0, 0.5]), prm
+        np.array([0.0, 0, 0.5]),
+        np.array([1.0, 0.8, 0.5]),
+        np.array([2.0, 0, 0.5]),
+        prm,
+        planar=True,
     )
     assert dirs.shape == (2, 3) and np.allclose(dirs[:, 2], 0) and f2[2] == 0 and f3[2] == 0
     np.testing.assert_allclose(np.abs(dirs[:, 1]), prm.K1 * prm.delta_bar)

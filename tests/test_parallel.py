@@ -164,3 +164,70 @@ def test_a_worker_ends_itself_once_its_parent_is_gone():
     watchdog.join()
     assert calls == [1]
     os.close(r)
+
+
+# ----------------------------------------------------------------------------- initializer
+
+_WARM: list[int] = []  # pids of the processes that ran warm() (inherited by forked children)
+
+
+def warm() -> None:
+    _WARM.append(os.getpid())
+
+
+def warm_and_own_pid(_: int) -> tuple[list[int], int]:
+    return list(_WARM), os.getpid()
+
+
+def cold() -> None:
+    raise RuntimeError("no warm-up today")
+
+
+def test_the_initializer_runs_once_per_process_before_its_first_task():
+    out = collect(warm_and_own_pid, [0, 1, 2], workers=2, initializer=warm)
+    for warmed, _ in out.values():
+        # once: in the fork server (a fresh one) or, when it was already running, in the task's
+        # own process; never twice, never skipped, never in this process
+        assert len(warmed) == 1 and warmed[0] != os.getpid()
+    assert _WARM == []
+
+
+def test_a_fresh_fork_server_runs_the_initializer_once_for_every_task(tmp_path):
+    """In a process of its own (this one's fork server may already run): every task is forked
+    from the server that ran the warm-up, so no task runs it again."""
+    import subprocess
+    import sys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    code = (
+        "from baselines.data.parallel import run_tasks\n"
+        "import test_parallel as t\n"
+        "if __name__ == '__main__':\n"
+        "    out = dict(run_tasks(t.warm_and_own_pid, [0, 1, 2], workers=2, initializer=t.warm))\n"
+        "    print(repr(sorted(out.values())))\n"
+    )
+    script = tmp_path / "fresh.py"
+    script.write_text(code)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([here, os.getcwd()])}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    rows = eval(done.stdout.strip())  # noqa: S307 - our own repr of ints
+    servers = {tuple(warmed) for warmed, _ in rows}
+    assert len(rows) == 3 and len(servers) == 1  # the same single warm-up for every task
+    (server,) = servers
+    assert len(server) == 1 and server[0] not in {pid for _, pid in rows}
+
+
+def test_a_failing_initializer_is_the_task_s_error():
+    out = collect(seeded_sum, [0, 1], workers=2, initializer=cold)
+    for i in (0, 1):
+        assert isinstance(out[i], TaskError) and out[i].message == "no warm-up today"
+
+
+@pytest.mark.slow
+def test_ray_runs_the_initializer_once_per_worker(local_ray):
+    out = collect(warm_and_own_pid, [0, 1, 2, 3], ray=True, workers=2, initializer=warm)
+    for warmed, pid in out.values():
+        assert warmed == [pid]  # Ray reuses its workers: one warm-up each, in the worker
+    out = collect(seeded_sum, [0], ray=True, initializer=cold)
+    assert isinstance(out[0], TaskError) and out[0].message == "no warm-up today"

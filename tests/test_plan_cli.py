@@ -243,7 +243,9 @@ def test_one_ctrl_c_after_the_search_keeps_the_plan(tmp_path, monkeypatch, capsy
     assert rc == 0, capsys.readouterr().err
     plan = json.loads(out.read_text())
     assert plan["interrupted"] is True
-    assert plan["stats"]["smoother"]["iterations"] == 1  # the sweep in progress finished
+    # the first robot's moves of the sweep finished, then the sweep was cut (stop is polled
+    # after every robot: a sweep of a large fleet is long)
+    assert plan["stats"]["smoother"]["iterations"] == 0
     assert "interrupted" in capsys.readouterr().out
 
 

@@ -117,7 +117,7 @@ def test_holonomic_speed_capped_and_actions_clipped():
 
 
 def test_yaw_rate_tracking():
-    dyn = PlanarDynamics(_scenario([[3, 3, 0.5, 0]]), yaw_rate_max=1.0, yaw_accel_max=4.0)
+    dyn = PlanarDynamics(_scenario([[3, 3, 0.5, 0]]), yaw_rate_max=1.0, yaw_acc_max=4.0)
     _run(dyn, [[0, 0, 1]], 10)
     assert dyn.yaw_rate[0] == pytest.approx(1.0)
     # 0.25 s ramp (0.125 rad) then 0.75 s at 1 rad/s
@@ -125,6 +125,21 @@ def test_yaw_rate_tracking():
     np.testing.assert_allclose(dyn.q[0, :2], [3, 3], atol=1e-12)  # turning in place
     _run(dyn, [[0, 0, 1]], 40)
     assert -math.pi <= dyn.q[0, 3] < math.pi  # wrapped
+
+
+def test_yaw_accel_max_is_a_deprecated_alias_of_yaw_acc_max():
+    s = _scenario([[3, 3, 0.5, 0]])
+    new = PlanarDynamics(s, yaw_acc_max=1.5)
+    with pytest.warns(DeprecationWarning, match="yaw_acc_max"):
+        old = PlanarDynamics(s, yaw_accel_max=1.5)
+    assert old.yaw_acc_max == new.yaw_acc_max == 1.5
+    with pytest.warns(DeprecationWarning, match="yaw_acc_max"):
+        assert old.yaw_accel_max == 1.5
+    _run(new, [[0, 0, 1]], 10)
+    _run(old, [[0, 0, 1]], 10)
+    np.testing.assert_array_equal(old.q, new.q)
+    with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="yaw_acc_max"):
+        PlanarDynamics(s, yaw_accel_max=-1.0)
 
 
 def test_diff_drive_moves_along_heading():

@@ -11,7 +11,7 @@ import pytest
 from baselines.planning.pipeline import build_problem
 from baselines.planning.sampling import GCMSampler, StandardSampler, make_sampler
 from baselines.planning.space import FleetSpace
-from gcm_env.scenario import load_scenario
+from gcm_env.scenario import GCMParams, load_scenario
 
 
 def test_gcm_shell_property_and_bounds():
@@ -59,7 +59,7 @@ def test_planar_sampling_stays_on_the_plane():
 
 def test_same_generator_same_samples():
     space = FleetSpace(4, [0, 0, 0], [12, 5, 2])
-    for sampler in (GCMSampler(space), StandardSampler(space)):
+    for sampler in (GCMSampler.from_params(space, GCMParams()), StandardSampler(space)):
         a = sampler.sample_batch(np.random.default_rng(7), 10)
         b = sampler.sample_batch(np.random.default_rng(7), 10)
         assert np.array_equal(a, b)
@@ -90,7 +90,7 @@ def test_bad_parameters():
     with pytest.raises(ValueError, match="r_in"):
         GCMSampler(space, D=1.0, r_in=1.0)
     with pytest.raises(ValueError, match="D must"):
-        GCMSampler(space, D=0.0)
+        GCMSampler(space, D=0.0, r_in=0.0)
     with pytest.raises(ValueError, match="unknown sampler"):
         make_sampler("fancy", space, None)
     # a shell that can never fit in the bounds is reported, not looped on forever

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -154,21 +158,48 @@ def test_round_trip(tmp_path, shipped_scenario):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def _fresh_python(code: str) -> subprocess.CompletedProcess:
+    root = Path(__file__).resolve().parent.parent
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=root,
+        timeout=120,
+        env=dict(os.environ, PYTHONPATH=str(root)),
+    )
+
+
 def test_scenario_imports_no_part_of_the_model():
-    # the start/goal check lives next to the model (gcm_env.connectivity.check_scenario)
-    import ast
-    from pathlib import Path
+    # the start/goal check is the model's (gcm_env.connectivity.check_scenario), imported by
+    # the checked path on use: parsing alone loads neither the model nor numba
+    r = _fresh_python(
+        "import sys\n"
+        "from gcm_env.scenario import load_scenario\n"
+        "s = load_scenario('academic', check=False)\n"
+        "print(','.join(m for m in ('gcm_env.connectivity', 'gcm_env.geometry', 'numba')"
+        " if m in sys.modules))"
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == ""
 
-    import gcm_env.scenario as mod
 
-    tree = ast.parse(Path(mod.__file__).read_text())
-    imported = {
-        n.module if isinstance(n, ast.ImportFrom) else a.name
-        for n in ast.walk(tree)
-        if isinstance(n, (ast.Import, ast.ImportFrom))
-        for a in n.names
-    }
-    assert not {m for m in imported if m and m.split(".")[-1] in ("connectivity", "geometry")}
+def test_checked_load_needs_no_other_import_first(tmp_path):
+    # no hook to install: load_scenario alone (nothing else imported) runs the model's check
+    d = scenario_to_dict(load_scenario("academic", check=False))
+    d["fleet"]["start"][0] = [6.0, 2.5, 1.0, 0.0]  # inside the first wall
+    path = tmp_path / "inside.yaml"
+    path.write_text(yaml.safe_dump(d))
+    r = _fresh_python(
+        "from gcm_env.scenario import ScenarioError, load_scenario\n"
+        "try:\n"
+        f"    load_scenario({str(path)!r})\n"
+        "except ScenarioError as e:\n"
+        "    print(e)\n"
+    )
+    assert r.returncode == 0, r.stderr
+    assert "fleet.start is not a valid configuration: robot 0" in r.stdout
+    assert "from obstacle" in r.stdout and "within d_m = 0.25" in r.stdout
 
 
 def test_check_true_still_refuses_an_invalid_start():

@@ -203,3 +203,39 @@ def test_a_controller_teacher_without_a_dataset(tmp_path, view):
         teacher_dataset(
             Args(dataset="", teacher="potential-field", teacher_episodes=1001), ENV_ID, {}
         )
+
+
+def test_graph_policy_on_mixed_fleets(tmp_path):
+    """--view graph --fleet-sizes 3,5: the teacher's and DAgger's episodes alternate the fleet
+    sizes, the rows are kept per size, one network fits them all, the run is deterministic,
+    and the saved policy runs on a size it never saw."""
+    sys.path.insert(0, str(ROOT))
+    from baselines.data.evaluate import evaluate
+    from train.bc import Args, teacher_dataset, train_one
+
+    def args(out: str) -> Args:
+        return Args(
+            dataset="", teacher="potential-field", teacher_episodes=2, view="graph",
+            eval_env="gcm_env/RandomForest-v1", eval_env_kwargs="{max_episode_steps: 6}",
+            fleet_sizes="3,5", densities="0.02", dagger_max_steps=6, epochs=2, batch_size=4,
+            hidden=(8,), rounds=2, dagger_rounds=1, dagger_episodes=2, dagger_epochs=1,
+            eval_episodes=1, out=str(tmp_path / out),
+        )  # fmt: skip
+
+    data = teacher_dataset(args("a"), "gcm_env/RandomForest-v1", {})
+    assert sorted(data["groups"]) == [3, 5]
+    for n, g in data["groups"].items():
+        assert g["obs"].shape[:2] == (6, n) and g["act"].shape == (6, n, 4)
+    first = train_one(args("a"))
+    again = train_one(args("b"))
+    # fleet-steps, 6 per episode: one of the two teacher episodes is held out for validation
+    assert first["samples"] == again["samples"] == 6 + 2 * 6
+    assert set(first["by_fleet_size"]) == {"3", "5"}
+    curve_a = json.loads((tmp_path / "a" / "curve.json").read_text())
+    curve_b = json.loads((tmp_path / "b" / "curve.json").read_text())
+    assert [p["train_loss"] for p in curve_a] == [p["train_loss"] for p in curve_b]
+    kw = {"max_episode_steps": 3, "generator_kwargs": {"n_robots": 4}}
+    row = evaluate(str(tmp_path / "a"), "gcm_env/RandomForest-v1", [1_500_000], kw)["episodes"]
+    assert row[0]["steps"] == 3
+    with pytest.raises(ValueError, match="--fleet-sizes"):
+        teacher_dataset(Args(**{**vars(args("c")), "fleet_sizes": "3,one"}), "x", {})

@@ -138,17 +138,40 @@ def test_ray_pattern_option_sets_every_adapters_observation():
     import gcm_env  # noqa: F401
     from gcm_env.envs.parallel_env import parallel_env
     from gcm_env.envs.vector_env import GCMVectorEnv
-    from gcm_env.task import TaskConfig
+    from gcm_env.world import WorldConfig
 
     ring = {"rays": "ring"}
-    single = gym.make("gcm_env/Academic-v1", task_config=ring)
+    single = gym.make("gcm_env/Academic-v1", world_config=ring)
     obs, _ = single.reset(seed=0)
     task = single.unwrapped.sim.task
     n = task.n_robots
     assert task.n_rays == 34 and obs.shape == (129 + 20 * n,) == single.observation_space.shape
-    vec = GCMVectorEnv(2, task_config=ring, task_version=1, max_episode_steps=1000)
+    vec = GCMVectorEnv(2, world_config=ring, task_version=1, max_episode_steps=1000)
     np.testing.assert_array_equal(vec.reset(seed=0)[0][0], obs)
-    per, _ = parallel_env(scenario="academic", task_config=ring, task_version=1).reset(seed=0)
+    per, _ = parallel_env(scenario="academic", world_config=ring, task_version=1).reset(seed=0)
     assert per["robot_0"].shape == (task.agent_obs_dim,) and task.agent_obs_dim == 42 + 20
-    with pytest.raises(ValueError, match="TaskConfig.rays"):
-        TaskConfig(rays="lidar")
+    with pytest.raises(ValueError, match="WorldConfig.rays"):
+        WorldConfig(rays="lidar")
+
+
+def test_sensor_keys_in_task_config_still_set_the_world():
+    """Saved models record task_config={"rays": "ring"}: it builds the world_config env."""
+    import gymnasium as gym
+    import pytest
+
+    import gcm_env  # noqa: F401
+    from gcm_env.envs.vector_env import GCMVectorEnv
+    from gcm_env.world import WorldConfig
+
+    new = gym.make("gcm_env/Academic-v1", world_config={"rays": "ring", "ray_range": 3.0})
+    with pytest.warns(DeprecationWarning, match="world_config"):
+        old = gym.make("gcm_env/Academic-v1", task_config={"rays": "ring", "w_cost": 4.0},
+                       world_config={"ray_range": 3.0})  # fmt: skip
+    assert old.unwrapped.sim.world_config == WorldConfig(rays="ring", ray_range=3.0)
+    assert old.unwrapped.task_config.w_cost == 4.0
+    assert old.unwrapped.sim.task.ray_range == 3.0
+    np.testing.assert_array_equal(old.reset(seed=3)[0], new.reset(seed=3)[0])
+    with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="both"):
+        GCMVectorEnv(2, task_config={"rays": "ring"}, world_config={"rays": "cube"})
+    with pytest.raises(ValueError, match="unknown keys"):
+        GCMVectorEnv(2, world_config={"rays": "ring", "lidar": True})

@@ -1,6 +1,6 @@
 """Behaviour cloning (torch) from a planner-expert dataset written by ``gcm demos``, in one file.
 
-Two views of the same episodes:
+Three views of the same episodes:
 
 * ``--view central``: one network (:class:`~baselines.policies.policy_nets.CentralMLP`) maps the
 env's
@@ -9,6 +9,23 @@ env's
   (:class:`~baselines.policies.policy_nets.PerRobotNet`) maps a robot's own observation to its
   action; read from the dataset's ``per_robot.npz``. Its neighbour slots are pooled, so the policy
   runs on fleets of any size.
+* ``--view graph``: :class:`~baselines.policies.graph_net.GraphPolicy`, ``--rounds`` rounds of
+  message passing over the communication graph that the per-robot observations describe; one
+  sample is one step of the whole fleet, (N, D).
+
+``--fleet-sizes 3,4,6,8 --densities 0.04,0.06,0.08`` (RandomForest, with ``--dataset ''``) runs
+the teacher's and DAgger's episodes on every (fleet size, density) in turn through the env's
+``generator_kwargs``; the rows are kept per fleet size, each minibatch holds one size, and the
+end-of-training evaluation adds each size's success (``by_fleet_size``). ``--max-batches`` and
+``--dagger-max-steps`` budget the fits and the episodes::
+
+    python train/bc.py --dataset '' --teacher predictive-field --teacher-episodes 80 \
+        --eval-env gcm_env/RandomForest-v1 --eval-env-kwargs '{start_noise: 0.1, task_config:
+        {rays: ring}}' --view graph --hidden 64 --fleet-sizes 3,4,6,8 --densities 0.04,0.08 \
+        --max-batches 150 --dagger-rounds 5 --dagger-episodes 20 --out runs/graph_bc
+
+``task_config: {local_only: true}`` in ``--eval-env-kwargs`` trains the fully local variant
+(no global ``lambda2`` in a robot's observation, :class:`gcm_env.task.TaskConfig`).
 
     gcm demos gcm_env/Academic-v1 --episodes 200 --seed 0 --dataset-id gcm/academic-v1 --root data
     python train/bc.py --dataset data/gcm/academic-v1 --view central --out runs/bc_academic
@@ -58,6 +75,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script 
 
 from baselines.data.evaluate import VALIDATION_SEEDS, check_training_seeds, evaluate  # noqa: E402
 from baselines.policies import policy_nets as nets  # noqa: E402
+from baselines.policies.graph_net import GraphPolicy  # noqa: E402
 from train.common import (  # noqa: E402
     command_line,
     parse_args,
@@ -72,7 +90,8 @@ class Args:
     dataset: str = "data/gcm/academic-v1"
     """dataset folder ROOT/ID written by gcm demos (Minari hdf5 + per_robot.npz)"""
     view: str = "central"
-    """central (one network for the fleet) or per_robot (one shared network per robot)"""
+    """central (one network for the fleet), per_robot (one shared network per robot) or graph
+    (message passing over the communication graph, any fleet size)"""
     seed: int = 1
     """seed of the network initialisation, the minibatches and the split"""
     out: str = "runs/bc"
@@ -87,6 +106,20 @@ class Args:
     """hidden layer sizes"""
     embed: int = 32
     """per_robot: size of the neighbour encoding"""
+    rounds: int = 2
+    """graph: message-passing rounds (hops); its width is the first of --hidden"""
+    fleet_sizes: str = ""
+    """comma-separated fleet sizes (e.g. 3,4,6,8) of the teacher's and DAgger's episodes, in
+    turn, through the env's generator_kwargs n_robots (RandomForest); '': the env's own"""
+    densities: str = ""
+    """comma-separated forest densities (obstacles per m^2) crossed with --fleet-sizes, through
+    generator_kwargs density; '': the generator's default"""
+    max_batches: int = 0
+    """at most this many minibatches per epoch, drawn from a full shuffle (0: a full pass); it
+    budgets the graph network's fits, whose data grow every DAgger round"""
+    dagger_max_steps: int = 0
+    """time limit of the teacher's and DAgger's episodes (0: the env's own); a stalled clone
+    then costs fewer labels of the same state"""
     val_fraction: float = 0.1
     """fraction of the episodes held out for the validation loss"""
     eval_env: str = ""
@@ -140,6 +173,16 @@ def load_dataset(path: str, view: str) -> dict:
     keep = np.ones(int(ends[-1]), dtype=bool)
     keep[ends - 1] = False
     episode = np.repeat(np.arange(len(lengths)), lengths)
+    if view == "graph":  # one row per step: every robot's observation, (T, N, D)
+        obs, act = per["observations"][keep].astype(np.float32), per["actions"]
+        n = obs.shape[1]
+        group = {"obs": obs, "act": act.astype(np.float32), "episode": episode}
+        return {
+            "groups": {n: group},
+            "n_robots": n,
+            "env_id": _dataset_env(folder),
+            "expert": _dataset_expert(folder),
+        }
     if view == "per_robot":
         obs, act = per["observations"][keep], per["actions"]
         n = obs.shape[1]
@@ -152,7 +195,7 @@ def load_dataset(path: str, view: str) -> dict:
             "expert": _dataset_expert(folder),
         }
     if view != "central":
-        raise ValueError(f"--view must be central or per_robot, got {view!r}")
+        raise ValueError(f"--view must be central, per_robot or graph, got {view!r}")
     import minari
 
     data = minari.MinariDataset(folder / "data")
@@ -192,23 +235,61 @@ def make_teacher(teacher: str, expert: dict):
     return CONTROLLERS[teacher]()
 
 
+def episode_settings(env_kwargs: dict, fleet_sizes: str, densities: str) -> list[dict]:
+    """The env kwargs of each episode in turn: ``env_kwargs`` with every (fleet size, density)
+    of ``--fleet-sizes`` x ``--densities`` in ``generator_kwargs`` (one entry when both are
+    empty)."""
+    sizes = _parse_list(fleet_sizes, int, "--fleet-sizes", lambda v: v >= 2, "integers >= 2")
+    dens = _parse_list(densities, float, "--densities", lambda v: v >= 0, "numbers >= 0")
+    if not sizes and not dens:
+        return [dict(env_kwargs)]
+    base = dict(env_kwargs.get("generator_kwargs") or {})
+    settings = []
+    for n in sizes or [None]:
+        for d in dens or [None]:
+            gen = {
+                **base,
+                **({"n_robots": n} if n else {}),
+                **({"density": d} if d is not None else {}),
+            }
+            settings.append({**env_kwargs, "generator_kwargs": gen})
+    return settings
+
+
+def _parse_list(text: str, kind: type, flag: str, ok, what: str) -> list:
+    """``"3,4,6"`` -> ``[3, 4, 6]``; one clear error naming the flag and value otherwise."""
+    if not text.strip():
+        return []
+    try:
+        values = [kind(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if not values or not all(np.isfinite(v) and ok(v) for v in values):
+        raise ValueError(f"{flag} must be comma-separated {what}, got {text!r}")
+    return values
+
+
 def dagger_data(
     net,
     view: str,
     env_id: str,
-    env_kwargs: dict,
+    env_kwargs: dict | list[dict],
     expert: dict,
     seeds,
     replan: bool = False,
     teacher: str = "expert",
+    max_steps: int = 0,
 ) -> tuple:
     """DAgger's new data: the states the clone visits, labelled with the teacher's actions.
 
     The clone acts (or, with ``net=None``, the teacher itself: plain demonstrations); the
     teacher (:func:`make_teacher`, reset on each episode like the demonstrations) labels every
-    state, the expert with ``act(obs, replan)``. Returns ``(x, y, stats, episodes)``: float32
-    tensors in the view's layout, the success and step count, and ``{"lengths": each
-    episode's steps, "n_robots": N}``.
+    state, the expert with ``act(obs, replan)``. ``env_kwargs`` may be a list (see
+    :func:`episode_settings`): episode ``e`` runs with entry ``e % len``, so one call mixes
+    fleet sizes and maps; ``max_steps > 0`` caps each episode. Returns ``(groups, stats,
+    episodes)``: ``groups[N] = (x, y)``, float32 tensors in the view's layout for the fleets of
+    N robots (central (T, obs_dim); per_robot (T * N, D); graph (T, N, D)), the success and
+    step count, and ``{"lengths": each episode's steps, "n_robots": each episode's N}``.
     """
     import gymnasium as gym
     import torch
@@ -216,14 +297,20 @@ def dagger_data(
     import gcm_env  # noqa: F401 - registers the ids
 
     labeller = make_teacher(teacher, expert)
-    env = gym.make(env_id, **env_kwargs)
-    xs, ys, wins, lengths = [], [], 0, []
+    settings = env_kwargs if isinstance(env_kwargs, list) else [env_kwargs]
+    cap = {"max_episode_steps": int(max_steps)} if max_steps > 0 else {}
+    envs = [gym.make(env_id, **{**kw, **cap}) for kw in settings]
+    rows: dict[int, tuple[list, list]] = {}
+    wins, lengths, sizes = [], [], []
     if net is not None:
         net.eval()
-    for seed in seeds:
+    for e, seed in enumerate(seeds):
+        env = envs[e % len(envs)]
         obs, _ = env.reset(seed=int(seed))
         labeller.reset(env, int(seed))
         sim = env.unwrapped.sim
+        n = sim.n_robots
+        xs, ys = rows.setdefault(n, ([], []))
         done, info, t = False, {}, 0
         while not done:
             label = labeller.act(obs, replan=replan) if teacher == "expert" else labeller.act(obs)
@@ -235,26 +322,37 @@ def dagger_data(
                 with torch.no_grad():
                     xt = torch.from_numpy(x)
                     a = (net(xt[None])[0] if view == "central" else net(xt)).numpy()
-            xs.append(x if view == "central" else x.reshape(sim.n_robots, -1))
-            ys.append(label if view == "central" else label.reshape(sim.n_robots, -1))
+            xs.append(x if view != "per_robot" else x.reshape(n, -1))
+            ys.append(label if view == "central" else np.asarray(label).reshape(n, -1))
             obs, _, terminated, truncated, info = env.step(np.asarray(a).reshape(-1))
             done = terminated or truncated
             t += 1
-        wins += bool(info.get("is_success"))
+        wins.append(bool(info.get("is_success")))
         lengths.append(t)
-    n_robots = env.unwrapped.sim.n_robots
-    env.close()
-    stack = np.stack if view == "central" else np.concatenate
-    x_new = torch.from_numpy(stack(xs).astype(np.float32))
-    y_new = torch.from_numpy(stack(ys).astype(np.float32))
+        sizes.append(n)
+    for env in envs:
+        env.close()
+    stack = np.concatenate if view == "per_robot" else np.stack
+    groups = {
+        n: (
+            torch.from_numpy(stack(xs).astype(np.float32)),
+            torch.from_numpy(stack(ys).astype(np.float32)),
+        )
+        for n, (xs, ys) in rows.items()
+    }
     who = "clone" if net is not None else "teacher"
-    stats = {f"{who}_success": wins / len(seeds), f"{who}_steps": sum(lengths)}
-    return x_new, y_new, stats, {"lengths": lengths, "n_robots": n_robots}
+    stats = {f"{who}_success": sum(wins) / len(seeds), f"{who}_steps": sum(lengths)}
+    if len(set(sizes)) > 1:  # and per fleet size
+        for n in sorted(set(sizes)):
+            won = [w for w, m in zip(wins, sizes, strict=True) if m == n]
+            stats[f"{who}_success_n{n}"] = sum(won) / len(won)
+    return groups, stats, {"lengths": lengths, "n_robots": sizes}
 
 
 def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
     """``--dataset ''``: the first data, ``--teacher-episodes`` episodes the teacher drives
-    (training seeds), in :func:`load_dataset`'s layout."""
+    (training seeds), in :func:`load_dataset`'s layout (``groups`` by fleet size for the graph
+    view or several fleet sizes)."""
     if args.teacher == "expert" or args.teacher_episodes < 1 or not env_id:
         raise ValueError(
             "--dataset '' needs --teacher CONTROLLER, --teacher-episodes >= 1 and --eval-env"
@@ -262,20 +360,47 @@ def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
     if args.teacher_episodes > 1000:  # DAgger round r uses the run's seeds 1000 r + e
         raise ValueError("--teacher-episodes must be at most 1000 (their seeds precede DAgger's)")
     seeds = [training_seed(args.seed, e) for e in range(args.teacher_episodes)]
-    x, y, stats, episodes = dagger_data(
-        None, args.view, env_id, env_kwargs, {}, seeds, teacher=args.teacher
-    )
-    episode = np.repeat(np.arange(len(seeds)), episodes["lengths"])
-    n_robots = episodes["n_robots"]
-    return {
-        "obs": x.numpy(),
-        "act": y.numpy(),
-        "episode": np.repeat(episode, n_robots) if args.view == "per_robot" else episode,
-        "n_robots": n_robots,
+    settings = episode_settings(env_kwargs, args.fleet_sizes, args.densities)
+    groups, stats, episodes = dagger_data(
+        None, args.view, env_id, settings, {}, seeds, teacher=args.teacher,
+        max_steps=args.dagger_max_steps,
+    )  # fmt: skip
+    out = {
+        "groups": {
+            n: {
+                "obs": x.numpy(),
+                "act": y.numpy(),
+                "episode": _episode_rows(args.view, n, episodes),
+            }
+            for n, (x, y) in groups.items()
+        },
         "env_id": env_id,
         "expert": {},
         "teacher_success": stats["teacher_success"],
     }
+    return _flatten_single(out, args.view)
+
+
+def _episode_rows(view: str, n: int, episodes: dict) -> np.ndarray:
+    """The episode index of each row of fleet size ``n`` (per_robot: one row per robot)."""
+    index = [
+        np.full(t * (n if view == "per_robot" else 1), e)
+        for e, (t, m) in enumerate(zip(episodes["lengths"], episodes["n_robots"], strict=True))
+        if m == n
+    ]
+    return np.concatenate(index).astype(np.int64)
+
+
+def _flatten_single(data: dict, view: str) -> dict:
+    """One fleet size and a central or per_robot view: the flat ``obs``/``act``/``episode``
+    layout of :func:`load_dataset` (``n_robots`` always set)."""
+    groups = data["groups"]
+    data["n_robots"] = max(groups)
+    if len(groups) > 1 or view == "graph":
+        return data
+    (group,) = groups.values()
+    del data["groups"]
+    return {**group, **data}
 
 
 def _dataset_env(folder: Path) -> str:
@@ -288,10 +413,15 @@ def _dataset_env(folder: Path) -> str:
 
 
 def make_net(args: Args, obs_dim: int, act_dim: int, n_robots: int):
-    """The view's network for observations of ``obs_dim`` and actions of ``act_dim``."""
+    """The view's network for observations of ``obs_dim`` and actions of ``act_dim`` (per
+    robot, for the per_robot and graph views, in fleets of ``n_robots``)."""
     if args.view == "central":
         return nets.CentralMLP(obs_dim, act_dim, args.hidden)
     own = obs_dim - nets.NEIGHBOUR_SLOT * (n_robots - 1)
+    if args.view == "graph":
+        return GraphPolicy(own, act_dim, (args.hidden[0],), args.rounds)
+    if args.view != "per_robot":
+        raise ValueError(f"--view must be central, per_robot or graph, got {args.view!r}")
     return nets.PerRobotNet(own, act_dim, args.hidden, args.embed)
 
 
@@ -318,16 +448,21 @@ def train_one(args: Args) -> dict:
         data = load_dataset(args.dataset, args.view)
     else:
         data = teacher_dataset(args, args.eval_env, eval_kwargs)
-    n_eps = int(data["episode"].max()) + 1
+    groups = data.get("groups") or {data["n_robots"]: data}  # fleet size -> rows
+    n_eps = max(int(g["episode"].max()) for g in groups.values()) + 1
     n_val = max(1, round(args.val_fraction * n_eps)) if n_eps > 1 else 0
     val_eps = rng.choice(n_eps, n_val, replace=False)
-    is_val = np.isin(data["episode"], val_eps)
-    x_tr, y_tr = torch.from_numpy(data["obs"][~is_val]), torch.from_numpy(data["act"][~is_val])
-    x_va, y_va = torch.from_numpy(data["obs"][is_val]), torch.from_numpy(data["act"][is_val])
+    train, val = {}, {}  # fleet size -> (x, y) tensors
+    for n, g in groups.items():
+        is_val = np.isin(g["episode"], val_eps)
+        train[n] = (torch.from_numpy(g["obs"][~is_val]), torch.from_numpy(g["act"][~is_val]))
+        val[n] = (torch.from_numpy(g["obs"][is_val]), torch.from_numpy(g["act"][is_val]))
     eval_env = args.eval_env or data["env_id"]
+    settings = episode_settings(eval_kwargs, args.fleet_sizes, args.densities)
 
     # 2. network and optimiser
-    net = make_net(args, x_tr.shape[1], y_tr.shape[1], data["n_robots"])
+    n0 = min(train)
+    net = make_net(args, train[n0][0].shape[-1], train[n0][1].shape[-1], n0)
     opt = torch.optim.Adam(net.parameters(), lr=args.learning_rate)
     meta = {
         "view": args.view,
@@ -338,6 +473,8 @@ def train_one(args: Args) -> dict:
         "seed": args.seed,
         "command": command_line(),
     }
+    if args.fleet_sizes or args.densities:
+        meta["trained_on"] = {"fleet_sizes": args.fleet_sizes, "densities": args.densities}
     writer = SummaryWriter(str(out / "tb"))
     curve: list[dict] = []
     best = float("inf")
@@ -345,33 +482,57 @@ def train_one(args: Args) -> dict:
     total_epochs = args.epochs + args.dagger_rounds * args.dagger_epochs
     progress = _bar(total_epochs, f"bc {args.view} seed {args.seed}")
 
-    def fit(x_tr, y_tr, epochs: int, first_epoch: int, keep_best: bool) -> None:
+    def batches() -> list[tuple[int, torch.Tensor]]:
+        """One epoch's minibatches (fleet size, row indices); several fleet sizes: each size's
+        rows shuffled and cut, then the batches of every size in a shuffled order."""
+        out = []
+        for n, (x, _) in train.items():
+            if not len(x):  # a fleet size seen only in validation episodes so far
+                continue
+            order = torch.from_numpy(rng.permutation(len(x)))
+            steps = max(1, len(x) // args.batch_size)
+            out += [
+                (n, order[k * args.batch_size : (k + 1) * args.batch_size]) for k in range(steps)
+            ]
+        if len(train) > 1:
+            out = [out[k] for k in rng.permutation(len(out))]
+        return out[: args.max_batches] if args.max_batches > 0 else out
+
+    def val_loss(fallback: float) -> float:
+        """Mean squared error over every validation row (all fleet sizes)."""
+        err, count = 0.0, 0
+        with torch.no_grad():
+            for x, y in val.values():
+                for k in range(0, len(x), 4096):  # chunks: the graph net's messages are large
+                    err += float(torch.sum((net(x[k : k + 4096]) - y[k : k + 4096]) ** 2))
+                count += y.numel()
+        return err / count if count else fallback
+
+    def fit(epochs: int, first_epoch: int, keep_best: bool) -> None:
         """Epochs of minibatch regression; saves the best validation loss (or the last)."""
         nonlocal best
-        steps_per_epoch = max(1, len(x_tr) // args.batch_size)
         for epoch in range(first_epoch, first_epoch + epochs):
             net.train()
-            order = torch.from_numpy(rng.permutation(len(x_tr)))
-            total = 0.0
-            for k in range(steps_per_epoch):
-                idx = order[k * args.batch_size : (k + 1) * args.batch_size]
-                pred = net.raw(x_tr[idx])
-                loss = torch.mean((pred - y_tr[idx]) ** 2)
+            total, plan = 0.0, batches()
+            for n, idx in plan:
+                x, y = train[n]
+                pred = net.raw(x[idx])
+                loss = torch.mean((pred - y[idx]) ** 2)
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
                 total += loss.item()
             net.eval()
-            with torch.no_grad():
-                val = float(torch.mean((net(x_va) - y_va) ** 2)) if len(x_va) else total
-            writer.add_scalar("loss/train", total / steps_per_epoch, epoch)
+            val = val_loss(total)
+            mean_loss = total / max(1, len(plan))
+            writer.add_scalar("loss/train", mean_loss, epoch)
             writer.add_scalar("loss/val", val, epoch)
             if val < best or not keep_best:
                 best = min(best, val)
                 nets.save_policy_file(out / "policy.pt", net, {**meta, "epoch": epoch})
-            point = {"epoch": epoch, "train_loss": total / steps_per_epoch, "val_loss": val}
+            point = {"epoch": epoch, "train_loss": mean_loss, "val_loss": val}
             point["train_s"] = time.perf_counter() - t0
-            point["samples"] = len(x_tr)
+            point["samples"] = sum(len(x) for x, _ in train.values())
             if args.eval_every and epoch % args.eval_every == 0 and epoch < total_epochs:
                 seeds = VALIDATION_SEEDS[: args.curve_episodes]
                 s = evaluate(str(out / "policy.pt"), eval_env, seeds, eval_kwargs)["summary"]
@@ -381,31 +542,44 @@ def train_one(args: Args) -> dict:
             progress(epoch, val)
 
     # 3. epochs of minibatch regression, then DAgger rounds (the last fit is kept)
-    fit(x_tr, y_tr, args.epochs, 1, keep_best=args.dagger_rounds == 0)
+    fit(args.epochs, 1, keep_best=args.dagger_rounds == 0)
     dagger = []
     for r in range(args.dagger_rounds):
         seeds = [training_seed(args.seed, 1000 * (r + 1) + e) for e in range(args.dagger_episodes)]
-        x_new, y_new, stats, _ = dagger_data(
+        new, stats, _ = dagger_data(
             net,
             args.view,
             eval_env,
-            eval_kwargs,
+            settings,
             data["expert"],
             seeds,
             args.dagger_replan,
             args.teacher,
+            args.dagger_max_steps,
         )
-        x_tr, y_tr = torch.cat([x_tr, x_new]), torch.cat([y_tr, y_new])
-        dagger.append({"round": r + 1, **stats, "samples": len(x_tr)})
+        for n, (x_new, y_new) in new.items():
+            x, y = train.get(n, (x_new[:0], y_new[:0]))
+            train[n] = (torch.cat([x, x_new]), torch.cat([y, y_new]))
+            val.setdefault(n, (x_new[:0], y_new[:0]))
+        samples = sum(len(x) for x, _ in train.values())
+        dagger.append({"round": r + 1, **stats, "samples": samples})
         writer.add_scalar("dagger/clone_success", stats["clone_success"], r + 1)
         first = args.epochs + r * args.dagger_epochs + 1
-        fit(x_tr, y_tr, args.dagger_epochs, first, keep_best=False)
+        fit(args.dagger_epochs, first, keep_best=False)
     train_s = time.perf_counter() - t0
 
     # 4. final evaluation of the saved (best validation) policy
     result = evaluate(
         str(out / "policy.pt"), eval_env, VALIDATION_SEEDS[: args.eval_episodes], eval_kwargs
     )
+    by_size = {}  # several fleet sizes: each one's success on the same validation seeds
+    sizes = sorted({kw["generator_kwargs"]["n_robots"] for kw in settings if len(settings) > 1
+                    and "n_robots" in kw.get("generator_kwargs", {})})  # fmt: skip
+    for n in sizes:
+        kw = {**eval_kwargs, "generator_kwargs": {**(eval_kwargs.get("generator_kwargs") or {}),
+                                                  "n_robots": n}}  # fmt: skip
+        seeds = VALIDATION_SEEDS[: args.eval_episodes]
+        by_size[n] = evaluate(str(out / "policy.pt"), eval_env, seeds, kw)["summary"]
     summary = {
         **result["summary"],
         "method": meta["method"],
@@ -415,10 +589,15 @@ def train_one(args: Args) -> dict:
         "dagger": dagger,
         "teacher": args.teacher,
         "teacher_success": data.get("teacher_success"),
-        "samples": len(x_tr),
+        "samples": sum(len(x) for x, _ in train.values()),
         "best_val_loss": best,
         "eval_env": eval_env,
     }
+    if by_size:
+        summary["by_fleet_size"] = {
+            str(n): {k: v[k] for k in ("success_rate", "violation_rate") if k in v}
+            for n, v in by_size.items()
+        }
     writer.add_scalar("eval/success_rate", summary["success_rate"], total_epochs)
     writer.close()
     curve[-1]["success_rate"] = summary["success_rate"]

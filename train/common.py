@@ -23,7 +23,7 @@ from typing import Any
 
 from baselines.data.evaluate import TRAIN_SEED_LIMIT, check_training_seeds
 from gcm_env.atomic import atomic_write_text
-from gcm_env.cli import json_safe
+from gcm_env.jsonsafe import json_safe
 
 __all__ = ["command_line", "field_docs", "parse_args", "run_seeds", "write_json"]
 

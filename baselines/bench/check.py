@@ -1,21 +1,27 @@
 """The harness's own path check and score: every path any planner returns goes through here.
 
-The check is independent of the planners' bookkeeping and of ``ValidityChecker``: its own
-straight-line interpolation of every robot's position between consecutive waypoints, at most
-``resolution`` of motion of any robot between checked configurations, and the model's
-``GCMModel.is_valid`` called directly (so a planner that skips checks, or reports a path it
-never checked, is caught). The score is one cost for every planner: the arc-length average path
+The check is independent of the planners' bookkeeping and of their ``ValidityChecker``: the
+one path check of :func:`baselines.planning.validity.first_invalid_local_path` (every robot's
+straight-line motion between consecutive waypoints, at most ``resolution`` of motion of any
+robot between checked configurations) with the model's ``GCMModel.is_valid`` called directly
+(the scenario's bounds, no margin), so a planner that skips checks, or reports a path it never
+checked, is caught. The score is one cost for every planner: the arc-length average path
 cost of ``GCMObjective.path_cost`` and the path length of ``FleetSpace.path_length``.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PathCheck", "check_path", "score_path"]
+from baselines.planning.defaults import RESOLUTION
+from baselines.planning.validity import first_invalid_local_path
+
+__all__ = ["MAX_CHECKED_POSITIONS", "PathCheck", "check_path", "score_path"]
+
+#: Robot positions one check may evaluate (configurations x robots): 160 MB of float64 (M, N, 4).
+MAX_CHECKED_POSITIONS = 5_000_000
 
 
 @dataclass(frozen=True)
@@ -32,7 +38,7 @@ class PathCheck:
 
 
 def check_path(
-    problem, path: np.ndarray | None, *, resolution: float = 0.05, atol: float = 1e-6
+    problem, path: np.ndarray | None, *, resolution: float = RESOLUTION, atol: float = 1e-6
 ) -> PathCheck:
     """Check ``path`` (M, N, 4) against ``problem`` (a
     :class:`baselines.planning.pipeline.Problem`).
@@ -57,16 +63,17 @@ def check_path(
         return PathCheck(False, "path does not start at the start")
     if not np.allclose(pos[-1], s.goal[:, :3], atol=atol):
         return PathCheck(False, "path does not end at the goal")
-    parts = [pos[:1]]
-    for k in range(len(pos) - 1):
-        a, b = pos[k], pos[k + 1]
-        n = max(1, math.ceil(float(np.max(np.linalg.norm(b - a, axis=1))) / resolution))
-        t = np.linspace(0.0, 1.0, n + 1)[1:, None, None]
-        parts.append(a + t * (b - a))
-    seg = np.concatenate([[0]] + [np.full(len(p), k) for k, p in enumerate(parts[1:])])
-    ok = np.asarray(problem.model.is_valid(np.concatenate(parts)), dtype=bool)
-    if not ok.all():
-        return PathCheck(False, f"local path {int(seg[np.flatnonzero(~ok)[0]])} is invalid")
+    motion = np.max(np.linalg.norm(np.diff(pos, axis=0), axis=2), axis=1)  # per local path
+    n_checked = float(np.sum(np.maximum(1.0, np.ceil(motion / resolution)))) + 1.0
+    if n_checked * s.n_robots > MAX_CHECKED_POSITIONS:  # the sweep's parent checks it: bounded
+        return PathCheck(
+            False,
+            f"path too long to check: {n_checked:.0f} configurations at {resolution} m, at most "
+            f"{MAX_CHECKED_POSITIONS // s.n_robots}",
+        )
+    bad = first_invalid_local_path(problem.model.is_valid, path, resolution)
+    if bad >= 0:
+        return PathCheck(False, f"local path {bad} is invalid")
     return PathCheck(True)
 
 

@@ -22,13 +22,18 @@ an interrupted sweep loses at most the runs in flight.
 from __future__ import annotations
 
 import json
+import math
+import reprlib
 import socket
 import sqlite3
 from collections.abc import Iterable
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
-__all__ = ["RUN_COLUMNS", "STATUS", "BenchDB"]
+import numpy as np
+
+__all__ = ["RUN_COLUMNS", "STATUS", "BenchDB", "plain_json"]
 
 # value -> (name, description); OMPL's PlannerStatus values where one fits, then ours
 STATUS = {
@@ -74,6 +79,81 @@ def _q(name: str) -> str:
     return '"' + name.replace('"', '""') + '"'
 
 
+_MAX_TEXT = 100_000  # characters of a message or of the statistics' JSON
+_MAX_PROGRESS = 10_000  # progress rows of one run
+
+
+def plain_json(x: Any, depth: int = 0) -> Any:
+    """``x`` as JSON data, whatever it is: sets become (sorted) lists, numpy values Python
+    ones, NaN and infinity None, keys strings, anything else (or nested beyond 32 levels) its
+    bounded ``repr``."""
+    if depth > 32:
+        return reprlib.repr(x)
+    if x is None or isinstance(x, (bool, str)):
+        return x
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.ndarray) and x.size <= _MAX_TEXT:
+        return plain_json(x.tolist(), depth + 1)
+    if isinstance(x, dict):
+        return {str(k): plain_json(v, depth + 1) for k, v in list(x.items())[:_MAX_TEXT]}
+    if isinstance(x, (set, frozenset)):
+        items = [plain_json(v, depth + 1) for v in list(x)[:_MAX_TEXT]]
+        try:
+            return sorted(items)
+        except TypeError:  # mixed kinds: their repr orders them
+            return sorted(items, key=repr)
+    if isinstance(x, (list, tuple)):
+        return [plain_json(v, depth + 1) for v in list(x)[:_MAX_TEXT]]
+    return reprlib.repr(x)
+
+
+def _column_value(sql_type: str, v: Any) -> Any:
+    """``v`` as a value of a column of ``sql_type`` (None where it is not one)."""
+    if v is None:
+        return None
+    if sql_type == "TEXT":
+        if isinstance(v, str):
+            return v[:_MAX_TEXT]
+        text = json.dumps(plain_json(v))
+        return text if len(text) <= _MAX_TEXT else json.dumps({"truncated": text[:_MAX_TEXT]})
+    if sql_type == "BOOLEAN":
+        return int(bool(v)) if isinstance(v, (bool, np.bool_, int, np.integer)) else None
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        return None
+    if sql_type == "INTEGER":
+        if isinstance(v, (float, np.floating)) and not (math.isfinite(v) and float(v).is_integer()):
+            return None
+        n = int(v)
+        return n if -(2**63) <= n < 2**63 else None
+    return float(v) if math.isfinite(float(v)) else None  # REAL
+
+
+def _progress_rows(progress: Iterable) -> list[tuple]:
+    """``(time, iterations, graph states)`` rows of a run's progress; malformed entries dropped."""
+    rows = []
+    try:
+        for item in progress:
+            if len(rows) >= _MAX_PROGRESS:
+                break
+            try:
+                t, p = item
+            except (TypeError, ValueError):
+                continue
+            t = _column_value("REAL", t)
+            if t is None or not isinstance(p, dict):
+                continue
+            rows.append((t, _column_value("INTEGER", p.get("iterations")),
+                         _column_value("INTEGER", p.get("graph states"))))  # fmt: skip
+    except TypeError:  # not iterable
+        return []
+    return rows
+
+
 class BenchDB:
     """An open results database (created with the schema when new).
 
@@ -81,17 +161,81 @@ class BenchDB:
         path: the SQLite file.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, readonly: bool = False) -> None:
         self.path = Path(path)
+        self.readonly = readonly
         if self.path.exists() and not self.path.is_file():
             raise ValueError(f"{self.path}: not a regular file")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if readonly and not self.path.is_file():
+            raise ValueError(f"{self.path}: no such database")
+        if not readonly:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            self.conn = sqlite3.connect(str(self.path))
+            if readonly:  # a report never writes: no table, no journal, no empty file made up
+                uri = self.path.resolve().as_uri() + "?mode=ro"
+                self.conn = sqlite3.connect(uri, uri=True)
+            else:
+                self.conn = sqlite3.connect(str(self.path))
             self.conn.execute("PRAGMA foreign_keys = ON")
-            self._create()
+            tables = self._tables()
+            if tables or readonly:
+                self._check_schema(tables)
+            if not readonly:
+                self._create()
         except sqlite3.DatabaseError as exc:
+            self._close_quietly()
             raise ValueError(f"{self.path}: not a benchmark database ({exc})") from exc
+        except ValueError:
+            self._close_quietly()
+            raise
+
+    def _close_quietly(self) -> None:
+        conn = getattr(self, "conn", None)
+        if conn is not None:
+            conn.close()
+
+    def _tables(self) -> dict[str, set[str]]:
+        """Table name -> column names of the file (empty: a new or empty database)."""
+        rows = self.conn.execute("SELECT name FROM sqlite_master WHERE type='table'")
+        names = [r[0] for r in rows]
+        return {
+            n: {r[1] for r in self.conn.execute(f"PRAGMA table_info({_q(n)})")}
+            for n in names
+            if not n.startswith("sqlite_")
+        }
+
+    def _check_schema(self, tables: dict[str, set[str]]) -> None:
+        """Refuse a database of another schema (before anything is written to it)."""
+        need = {
+            "experiments": {
+                "id",
+                "name",
+                "timelimit",
+                "maxiterations",
+                "runcount",
+                "scenario",
+                "robots",
+                "obstacles",
+                "density",
+                "planar",
+            },  # fmt: skip
+            "plannerConfigs": {"id", "name", "settings"},
+            "runs": {"id", "experimentid", "plannerid", *RUN_COLUMNS},
+        }
+        if not tables:
+            raise ValueError(f"{self.path}: not a benchmark database (no tables)")
+        for table, cols in need.items():
+            if table not in tables:
+                raise ValueError(f"{self.path}: not a benchmark database (no {table} table)")
+            missing = sorted(cols - tables[table])
+            if missing:
+                raise ValueError(
+                    f"{self.path}: not a benchmark database of this version "
+                    f"({table} lacks {', '.join(missing[:5])})"
+                )
+        (verdict,) = self.conn.execute("PRAGMA quick_check(1)").fetchone()
+        if verdict != "ok":
+            raise ValueError(f"{self.path}: damaged database ({' '.join(str(verdict).split())})")
 
     def close(self) -> None:
         self.conn.close()
@@ -213,31 +357,40 @@ class BenchDB:
         return int(cur.lastrowid)
 
     def done(self, experiment_id: int, planner_id: int) -> set[int]:
-        """Seeds already recorded for this experiment and planner."""
+        """Seeds already recorded for this experiment and planner; a crash is not done (OMPL's
+        benchmark reruns the runs that failed to run), so a resumed sweep runs it again."""
         rows = self.conn.execute(
-            "SELECT seed FROM runs WHERE experimentid = ? AND plannerid = ?",
-            (experiment_id, planner_id),
+            "SELECT seed FROM runs WHERE experimentid = ? AND plannerid = ? AND status != ?",
+            (experiment_id, planner_id, STATUS_VALUE["crash"]),
         )
         return {int(r[0]) for r in rows}
 
     def add_run(self, experiment_id: int, planner_id: int, record: dict, progress: Iterable = ()):
-        """Insert one run (a :func:`baselines.bench.runner.run_one` record) and its progress."""
-        rec = dict(record)
-        rec["status"] = STATUS_VALUE[rec["status"]]
-        if isinstance(rec.get("stats"), dict):
-            rec["stats"] = json.dumps(rec["stats"])
-        keys = [k for k in RUN_COLUMNS if k in rec]
+        """Insert one run (a :func:`baselines.bench.runner.run_one` record) and its progress.
+
+        Every value is coerced to its column's type (a planner's statistics are whatever it
+        returned: a set, an object, an integer beyond 64 bits); a recorded crash of the same
+        seed is replaced.
+        """
+        rec = {k: _column_value(RUN_COLUMNS[k], record[k]) for k in RUN_COLUMNS if k in record}
+        rec["status"] = STATUS_VALUE[record["status"]]
+        keys = list(rec)
         sql = (
             f"INSERT INTO runs (experimentid, plannerid, {', '.join(map(_q, keys))}) "
             f"VALUES (?, ?, {', '.join('?' * len(keys))})"
         )
         with self.conn:
+            self.conn.execute(
+                "DELETE FROM runs WHERE experimentid = ? AND plannerid = ? AND seed = ? "
+                "AND status = ?",
+                (experiment_id, planner_id, rec.get("seed"), STATUS_VALUE["crash"]),
+            )
             cur = self.conn.execute(sql, [experiment_id, planner_id, *(rec[k] for k in keys)])
             rid = cur.lastrowid
             self.conn.executemany(
                 'INSERT OR IGNORE INTO progress (runid, time, iterations, "graph states") '
                 "VALUES (?, ?, ?, ?)",
-                [(rid, t, p.get("iterations"), p.get("graph states")) for t, p in progress],
+                [(rid, *row) for row in _progress_rows(progress)],
             )
             self.conn.execute(
                 "UPDATE experiments SET totaltime = totaltime + ? WHERE id = ?",

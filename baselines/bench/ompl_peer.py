@@ -15,8 +15,10 @@ planners see the same problem:
   bounds; yaw, on which no GCM weight depends, is interpolated from start to goal afterwards;
 * **validity**: a ``StateValidityChecker`` calling ``GCMModel.is_valid``, and as motion
   validator ``batched`` (default: our rule, one batched model call per motion, every robot
-  moving at most 0.05 m between checked configurations, as ``baselines.planning.validity``) or
-  ``discrete`` (OMPL's ``DiscreteMotionValidator`` at 0.05 m of the ``3N``-space distance);
+  moving at most ``resolution`` m between checked configurations, as
+  ``baselines.planning.validity``) or ``discrete`` (OMPL's ``DiscreteMotionValidator`` at
+  ``resolution`` m of the ``3N``-space distance); ``resolution`` defaults to
+  ``baselines.planning.defaults.RESOLUTION``;
 * **cost**: ``stateCost = c(q)`` and ``motionCost = max(0, c(q2) - c(q1))`` (mechanical work,
   what OMPL's TRRT transition test expects);
 * **parameters**: range ``= delta * sqrt(N)`` (OMPL's distance is the ``3N``-space norm, our
@@ -46,6 +48,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from baselines.bench.interface import PlannerOutput
+from baselines.planning.defaults import RESOLUTION
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_PYTHON = REPO / ".venv-ompl" / "bin" / "python"
@@ -85,7 +90,7 @@ class OMPLTRRT:
         self,
         python: str | os.PathLike | None = None,
         validator: str = "batched",
-        resolution: float = 0.05,
+        resolution: float = RESOLUTION,
         range: float | None = None,  # noqa: A002 - OMPL's name
     ) -> None:
         if validator not in VALIDATORS:
@@ -131,7 +136,6 @@ class OMPLTRRT:
         )
 
     def solve(self, *, time_limit: float, max_iterations: int | None, seed: int):
-        from baselines.bench.planner import PlannerOutput
         from baselines.data.parallel import restart_clock
 
         # The interpreter start and OMPL's set-up come before "ready": untimed, like ours (the
@@ -163,7 +167,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--validator", choices=VALIDATORS, default="batched")
-    ap.add_argument("--resolution", type=float, default=0.05)
+    ap.add_argument("--resolution", type=float, default=RESOLUTION)
     ap.add_argument("--range", type=float, default=0.0)
     args = ap.parse_args(argv)
 
@@ -176,7 +180,7 @@ def main(argv: list[str] | None = None) -> None:
 
     ou.RNG.setSeed(int(args.seed) + 1)  # OMPL refuses seed 0 (it would use 1)
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
-    pb = build_problem(args.scenario)
+    pb = build_problem(args.scenario, resolution=args.resolution)  # batched: checks at it too
     s, model, checker = pb.scenario, pb.model, pb.checker
     n = s.n_robots
     dim = 3 * n

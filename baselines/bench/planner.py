@@ -1,28 +1,15 @@
-"""The planner interface of the harness, this project's planners behind it, and the name lookup.
+"""This project's planners behind the harness's interface, and the name lookup.
 
-A benchmark planner is any class with this shape (OMPL's split: the problem is set up once, the
-budget is an argument of ``solve``)::
-
-    class MyPlanner:
-        name = "my-planner"                      # optional; the spec is used otherwise
-        def setup(self, problem) -> None: ...    # a baselines.planning.pipeline.Problem
-        def solve(self, *, time_limit: float, max_iterations: int | None,
-                  seed: int) -> PlannerOutput: ...
-
-``problem`` gives the scenario (``start``, ``goal``: (N, 4); bounds, obstacles), the
-``GCMModel``, the ``FleetSpace``, the ``ValidityChecker`` and the ``GCMObjective``. ``solve``
-must return within ``time_limit`` seconds (the harness kills it from outside a grace period
-later and records a timeout) and should draw all randomness from ``numpy.random.default_rng(
-seed)``. Whatever path it returns is re-checked by :func:`baselines.bench.check.check_path`
-and scored by :func:`baselines.bench.check.score_path`; a path that fails is recorded as
-invalid, never as a success.
+The interface (``setup(problem)``, ``solve(*, time_limit, max_iterations, seed)``,
+:class:`PlannerOutput`) is :mod:`baselines.bench.interface`; both names are re-exported here.
 
 A planner is named on the command line by a *spec*: ``NAME`` or ``module:Class``, optionally
 followed by post-processing of the raw path, ``+neb`` (10 NEB sweeps; ``+nebK`` for K;
 ``+nebpaperK`` with the paper's literal parameters, ``NEBParams.paper()``) and
 ``+shortcut`` (:mod:`baselines.planning.shortcut`), in that order, and ``+samples`` (count the valid
 samples of the shooting function; one extra batched validity call per sample batch). The
-names (:data:`PRESETS`): ``trrt`` (bidirectional T-RRT, GCM shooting), ``trrt-mono``,
+names (:data:`PRESETS`): ``trrt`` (bidirectional T-RRT, GCM shooting, Luby restarts),
+``trrt-single`` (the same without restarts, the paper's single search), ``trrt-mono``,
 ``move3d`` (the Move3D-like T-RRT: one tree, direct downhill connection to the goal),
 ``atrrt``, each with ``-standard`` for standard shooting, and ``ompl-trrt`` (OMPL 1.7's TRRT in
 its own interpreter, :mod:`baselines.bench.ompl_peer`; ``ompl-trrt-discrete`` with OMPL's
@@ -34,10 +21,12 @@ from __future__ import annotations
 import importlib
 import re
 import time
-from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+from baselines.bench.interface import BenchPlanner, PlannerOutput
 
 __all__ = [
     "PRESETS",
@@ -50,48 +39,24 @@ __all__ = [
 ]
 
 
-@dataclass
-class PlannerOutput:
-    """What ``solve`` returns.
-
-    Attributes:
-        path: (M, N, 4) waypoints from start to goal, or None when no path was found.
-        stats: JSON-ready statistics (counters, ``stop_reason``...), stored with the run.
-        time_to_first_solution: s from the start of ``solve``; None: the harness uses the
-            time ``solve`` took (right for planners that stop at their first path).
-        progress: ``[(time s, {property: value}), ...]`` sampled during the run (optional).
-        time: s the planning itself took, where the planner measures it apart from work the
-            harness should not count (a peer's interpreter start and set-up); None: the
-            harness's wall time of ``solve``.
-    """
-
-    path: np.ndarray | None
-    stats: dict = field(default_factory=dict)
-    time_to_first_solution: float | None = None
-    progress: list = field(default_factory=list)
-    time: float | None = None
-
-
-@runtime_checkable
-class BenchPlanner(Protocol):
-    """The interface (see the module docstring)."""
-
-    def setup(self, problem: Any) -> None: ...
-
-    def solve(self, *, time_limit: float, max_iterations: int | None, seed: int) -> Any: ...
-
-
 # name -> (pipeline planner, sampler, TRRTParams overrides)
-MOVE3D = {"bidirectional": False, "connect": "direct", "goal_climb": False}
+MOVE3D = {"bidirectional": False, "connect": "direct", "goal_climb": False, "restarts": False}
 PRESETS: dict[str, tuple[str, str, dict]] = {
     "trrt": ("trrt", "gcm", {}),
     "trrt-mono": ("trrt-mono", "gcm", {}),
+    "trrt-single": ("trrt-single", "gcm", {}),
     "move3d": ("trrt-mono", "gcm", MOVE3D),
     "atrrt": ("atrrt", "gcm", {}),
 }
 for _name, (_planner, _, _over) in list(PRESETS.items()):
     PRESETS[f"{_name}-standard"] = (_planner, "standard", _over)
-PEERS = ("ompl-trrt", "ompl-trrt-discrete")
+#: name -> (``module:Class``, its constructor keywords): OMPL's planner in its own interpreter,
+#: loaded by name like a user's ``module:Class`` (this module never imports the peer's).
+PEER_CLASS = "baselines.bench.ompl_peer:OMPLTRRT"
+PEERS: dict[str, tuple[str, dict]] = {
+    "ompl-trrt": (PEER_CLASS, {"validator": "batched"}),
+    "ompl-trrt-discrete": (PEER_CLASS, {"validator": "discrete"}),
+}
 
 
 class CountingSampler:
@@ -226,11 +191,19 @@ def make_bench_planner(spec: PlannerSpec, *, ompl_python: str | None = None) -> 
     if spec.base in PRESETS:
         return OurPlanner(spec.base, count_samples=spec.count_samples)
     if spec.base in PEERS:
-        from baselines.bench.ompl_peer import OMPLTRRT
+        target, kwargs = PEERS[spec.base]
+        return _load_class(spec, target)(python=ompl_python, **kwargs)
+    planner = _load_class(spec, spec.base)()
+    class_name = spec.base.partition(":")[2]
+    for method in ("setup", "solve"):
+        if not callable(getattr(planner, method, None)):
+            raise ValueError(f"planner spec {spec.text!r}: {class_name} has no {method}() method")
+    return planner
 
-        validator = "discrete" if spec.base.endswith("-discrete") else "batched"
-        return OMPLTRRT(python=ompl_python, validator=validator)
-    module_name, _, class_name = spec.base.partition(":")
+
+def _load_class(spec: PlannerSpec, target: str) -> type:
+    """The class ``module:Class`` names; ``ValueError`` naming the spec when it cannot load."""
+    module_name, _, class_name = target.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
@@ -240,11 +213,7 @@ def make_bench_planner(spec: PlannerSpec, *, ompl_python: str | None = None) -> 
     cls = getattr(module, class_name, None)
     if cls is None:
         raise ValueError(f"planner spec {spec.text!r}: {module_name!r} has no {class_name!r}")
-    planner = cls()
-    for method in ("setup", "solve"):
-        if not callable(getattr(planner, method, None)):
-            raise ValueError(f"planner spec {spec.text!r}: {class_name} has no {method}() method")
-    return planner
+    return cls
 
 
 def as_output(value: Any, spec_text: str) -> PlannerOutput:

@@ -18,6 +18,8 @@ import statistics
 from collections import defaultdict
 from pathlib import Path
 
+from gcm_env.stats import wilson_interval
+
 __all__ = ["mean_ci", "report", "tables", "wilson"]
 
 # two-sided 95 % Student-t quantiles by degrees of freedom (no scipy dependency)
@@ -30,15 +32,9 @@ def _t95(df: int) -> float:
     return _T95[max(keys)] if keys else _T95[1]  # conservative between table entries
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a proportion ``k / n`` (``(0, 1)`` when ``n == 0``)."""
-    if n == 0:
-        return 0.0, 1.0
-    p = k / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, mid - half), min(1.0, mid + half)
+#: 95 % Wilson score interval of a proportion ``k / n`` (``(0, 1)`` when ``n == 0``); the one
+#: ``gcm evaluate`` reports too.
+wilson = wilson_interval
 
 
 def mean_ci(xs: list[float]) -> tuple[float | None, float | None]:
@@ -237,13 +233,16 @@ def report(
     experiment: str | None = None,
 ) -> str:
     """Tables of ``db_path`` as Markdown (written to ``out`` too), plots into ``plot_dir``."""
+    import sqlite3
+
     from baselines.bench.db import BenchDB
 
     path = Path(db_path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such database")
-    with BenchDB(path) as db:
-        runs = db.runs(experiment)
+    with BenchDB(path, readonly=True) as db:  # a report never writes to the database
+        try:
+            runs = db.runs(experiment)
+        except sqlite3.DatabaseError as exc:  # a damaged page met while reading
+            raise ValueError(f"{path}: damaged database ({exc})") from exc
     if peer is not None and peer not in {r["planner"] for r in runs}:
         raise ValueError(f"--peer {peer!r}: no runs of that planner in {path}")
     text = tables(runs, peer=peer)

@@ -17,15 +17,17 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from baselines.bench.check import check_path, score_path
+from baselines.bench.db import plain_json
 from baselines.bench.planner import as_output, make_bench_planner, parse_spec
 from baselines.data.parallel import TaskError, TaskTimeout, restart_clock, run_tasks
+from baselines.planning.defaults import RESOLUTION
 
-__all__ = ["RunTask", "SweepSummary", "run_one", "sweep"]
+__all__ = ["Judge", "RunTask", "SweepSummary", "check_loadable", "run_one", "sweep"]
 
 
 @dataclass(frozen=True)
@@ -37,43 +39,48 @@ class RunTask:
     seed: int
     time_limit: float
     max_iterations: int | None = None
-    resolution: float = 0.05
+    resolution: float = RESOLUTION
     ompl_python: str | None = None
 
 
-def _json_safe(x):
-    from gcm_env.cli import json_safe
-
-    return json_safe(x)
-
-
 def _simplify(problem, spec, path: np.ndarray, seed: int) -> np.ndarray:
-    """NEB then shortcut, as the spec asks; the seed's own streams."""
-    rng = np.random.default_rng([seed, 1])
-    if spec.neb_iters > 0 and len(path) >= 3:
-        from baselines.planning.neb import NEBParams, NEBSmoother
+    """The pipeline's simplifier as the spec asks; the seed's own streams.
 
-        base = NEBParams.paper() if spec.neb_paper else NEBParams()
-        params = replace(
-            base,
-            resolution=problem.checker.resolution,
-            planar=problem.space.fixed_height is not None,
-        )
-        path = np.asarray(NEBSmoother(problem.model, params).smooth(path, spec.neb_iters, rng).path)
-    if spec.shortcut and len(path) >= 3:
-        from baselines.planning.shortcut import Shortcutter
+    :func:`baselines.planning.simplify.simplify` on the problem's own checker (the planner's
+    margin and resolution) and objective, as ``gcm plan`` runs it: ``+nebK`` is K NEB sweeps;
+    ``+shortcut`` adds the pipeline's shortcut rounds (each followed by the spec's NEB sweeps)
+    and its last pass. A stage that refuses the path (one that enters the margin, say) fails
+    the simplification with its reason.
+    """
+    from baselines.planning.neb import NEBParams
+    from baselines.planning.simplify import SimplifyConfig, simplify
 
-        path = np.asarray(Shortcutter(problem.checker, problem.objective).shortcut(path, rng).path)
-    return path
+    config = SimplifyConfig(
+        neb_iters=spec.neb_iters,
+        shortcut_rounds=SimplifyConfig.shortcut_rounds if spec.shortcut else 0,
+        neb=NEBParams.paper() if spec.neb_paper else NEBParams(),
+    )
+    out = simplify(
+        problem, path, config, np.random.default_rng([seed, 1]), np.random.default_rng([seed, 2])
+    )
+    if out.errors:
+        raise ValueError("; ".join(out.errors))
+    return out.path
 
 
 def run_one(task: RunTask) -> dict:
-    """Run ``task``; returns the run's record (the ``runs`` columns of :mod:`baselines.bench.db`).
+    """Run ``task`` (in a worker process); returns the run's record (the ``runs`` columns of
+    :mod:`baselines.bench.db`) with the returned ``"path"`` and, for a post-processed spec,
+    ``"simplified path"``, which the sweep's parent checks and scores (:class:`Judge`).
 
-    An exception of the planner is recorded as a crash; the check decides success.
+    An exception of the planner is recorded as a crash; the parent's check decides success.
     """
+    import multiprocessing as mp
+
     from baselines.planning.pipeline import build_problem
 
+    if mp.parent_process() is not None:  # a worker: its own process group, killed as a whole
+        os.setpgid(0, 0)
     t_start = time.perf_counter()
     spec = parse_spec(task.planner)
     rec: dict = {"seed": task.seed, "status": "crash", "solved": False}
@@ -88,64 +95,105 @@ def run_one(task: RunTask) -> dict:
         )
         wall = time.perf_counter() - t0
         out = as_output(raw, spec.text)
+        st = dict(out.stats)
+        rec["time"] = float(out.time if out.time is not None else wall)
+        first = out.time_to_first_solution
+        rec["first"] = float(first) if first is not None else None
+        path = None if out.path is None else np.asarray(out.path, dtype=float)
+        progress = list(out.progress or [])
     except Exception as exc:  # noqa: BLE001 - a failing planner is a result of the sweep
         rec["message"] = f"{type(exc).__name__}: {exc}"
         rec["stats"] = {"traceback": traceback.format_exc()}
         rec["wall time"] = time.perf_counter() - t_start
         return rec
-    st = out.stats
-    rec["time"] = float(out.time if out.time is not None else wall)
+    rec["status"] = "returned"
     rec["iterations"] = st.get("iterations")
     rec["graph states"] = st.get("nodes")
     acc, att = st.get("accepted_extensions"), st.get("extension_attempts")
     rec["accepted extensions"], rec["extension attempts"] = acc, att
-    rec["acceptance rate"] = acc / att if acc is not None and att else None
-    samples, valid = st.get("samples"), st.get("valid_samples")
-    rec["samples"], rec["valid samples"] = samples, valid
-    rec["valid sample rate"] = valid / samples if samples else None
-    rec["stats"] = _json_safe(st)
-    rec["progress"] = out.progress
-    if out.path is None:
-        rec["status"] = "no path"
+    rec["samples"], rec["valid samples"] = st.get("samples"), st.get("valid_samples")
+    rec["stats"] = plain_json(st)  # a set or an object in the statistics is no crash
+    rec["progress"] = progress
+    rec["path"] = path
+    if path is None:
         rec["message"] = st.get("failure") or st.get("stop_reason") or ""
-    else:
-        verdict = check_path(problem, out.path, resolution=task.resolution)
-        rec["valid"] = verdict.valid
-        if not verdict.valid:
-            rec["status"] = "invalid path"
-            rec["message"] = verdict.reason
-        else:
-            rec["status"], rec["solved"] = "solved", True
-            first = out.time_to_first_solution
-            rec["time to first solution"] = float(first if first is not None else rec["time"])
-            sc = score_path(problem, out.path)
-            rec["solution cost"] = sc["cost"]
-            rec["solution length"] = sc["length"]
-            rec["solution waypoints"] = sc["waypoints"]
-            if spec.simplified:
-                restart_clock()  # post-processing has a deadline of its own too
-                _post_process(problem, spec, np.asarray(out.path, dtype=float), task, rec)
+    elif spec.simplified and check_path(problem, path, resolution=task.resolution).valid:
+        # the planner's own process decides only whether post-processing is worth doing; the
+        # parent checks both paths again
+        restart_clock()  # post-processing has a deadline of its own too
+        t1 = time.perf_counter()
+        try:
+            rec["simplified path"] = _simplify(problem, spec, path, task.seed)
+            rec["simplification time"] = time.perf_counter() - t1
+        except Exception as exc:  # noqa: BLE001 - the raw path stays the result
+            rec["message"] = f"simplification failed: {type(exc).__name__}: {exc}"
     rec["wall time"] = time.perf_counter() - t_start
     return rec
 
 
-def _post_process(problem, spec, path, task: RunTask, rec: dict) -> None:
-    t1 = time.perf_counter()
+def _ratio(num, den) -> float | None:
     try:
-        smooth = _simplify(problem, spec, path, task.seed)
-    except Exception as exc:  # noqa: BLE001 - the raw path stays the result
-        rec["message"] = f"simplification failed: {type(exc).__name__}: {exc}"
-        return
-    rec["simplification time"] = time.perf_counter() - t1
-    verdict = check_path(problem, smooth, resolution=task.resolution)
-    if not verdict.valid:
-        rec["message"] = f"simplified path rejected: {verdict.reason}"
-        return
-    sc = score_path(problem, smooth)
-    rec["simplified solution cost"] = sc["cost"]
-    rec["simplified solution length"] = sc["length"]
-    if rec["solution cost"]:
-        rec["smoothing gain"] = 1.0 - sc["cost"] / rec["solution cost"]
+        return float(num) / float(den) if num is not None and den else None
+    except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+        return None
+
+
+class Judge:
+    """The sweep parent's check and score of the paths its runs return.
+
+    The problem is built here, in the parent, from the scenario file before any run starts: a
+    planner can change whatever it is handed (``problem.scenario``, the model, the file), and
+    none of it reaches this copy.
+
+    Args:
+        scenario: the scenario file.
+        resolution: the check's resolution, m.
+    """
+
+    def __init__(self, scenario: str, resolution: float) -> None:
+        from baselines.planning.pipeline import build_problem
+
+        self.problem = build_problem(scenario, resolution=resolution)
+        self.resolution = resolution
+
+    def __call__(self, rec: dict) -> dict:
+        """Turn a :func:`run_one` record into the row to store (paths checked and dropped)."""
+        rec = dict(rec)
+        path = rec.pop("path", None)
+        smooth = rec.pop("simplified path", None)
+        first = rec.pop("first", None)
+        rec["acceptance rate"] = _ratio(
+            rec.get("accepted extensions"), rec.get("extension attempts")
+        )
+        rec["valid sample rate"] = _ratio(rec.get("valid samples"), rec.get("samples"))
+        if rec["status"] != "returned":
+            return rec
+        if path is None:
+            rec["status"] = "no path"
+            return rec
+        verdict = check_path(self.problem, path, resolution=self.resolution)
+        rec["valid"] = verdict.valid
+        if not verdict.valid:
+            rec["status"], rec["message"] = "invalid path", verdict.reason
+            return rec
+        rec["status"], rec["solved"] = "solved", True
+        rec["time to first solution"] = first if first is not None else rec["time"]
+        sc = score_path(self.problem, path)
+        rec["solution cost"] = sc["cost"]
+        rec["solution length"] = sc["length"]
+        rec["solution waypoints"] = sc["waypoints"]
+        if smooth is not None:
+            verdict = check_path(self.problem, smooth, resolution=self.resolution)
+            if not verdict.valid:
+                rec["message"] = f"simplified path rejected: {verdict.reason}"
+                rec.pop("simplification time", None)
+                return rec
+            sc = score_path(self.problem, smooth)
+            rec["simplified solution cost"] = sc["cost"]
+            rec["simplified solution length"] = sc["length"]
+            if rec["solution cost"]:
+                rec["smoothing gain"] = 1.0 - sc["cost"] / rec["solution cost"]
+        return rec
 
 
 @dataclass
@@ -181,7 +229,7 @@ def sweep(
     workers: int | None = None,
     ray: str | bool | None = None,
     name: str = "bench",
-    resolution: float = 0.05,
+    resolution: float = RESOLUTION,
     ompl_python: str | None = None,
     progress: bool = True,
     log: Callable[[str], None] | None = None,
@@ -206,17 +254,18 @@ def sweep(
     from baselines.bench.suite import scenario_info
     from gcm_env.scenario import load_scenario
 
-    for p in planners:
-        parse_spec(p)  # a bad spec fails before anything runs
     if not time_limit > 0:
         raise ValueError(f"time_limit must be > 0 s, got {time_limit}")
+    check_loadable(planners)  # a bad spec fails before anything runs
     cpu = _cpu()
     tasks: list[RunTask] = []
     keys: list[tuple[int, int]] = []
+    judges: dict[str, Judge] = {}
     skipped = 0
     with BenchDB(db_path) as db:
         for scen_name, path in scenarios:
             s = load_scenario(path)
+            judges[path] = Judge(path, resolution)
             eid = db.experiment(
                 f"{name}/{scen_name}",
                 scenario=path,
@@ -258,9 +307,8 @@ def sweep(
         )
         try:
             for i, result in results:
-                rec = _record_of(tasks[i], result, time_limit + grace_s)
-                prog = rec.pop("progress", None) or []
-                db.add_run(*keys[i], rec, prog)
+                rec = _record_of(tasks[i], result, time_limit + grace_s, judges[tasks[i].scenario])
+                _add_run(db, keys[i], rec)
                 by_status[rec["status"]] = by_status.get(rec["status"], 0) + 1
                 if bar is not None:
                     bar.update(1)
@@ -278,7 +326,55 @@ def sweep(
     return SweepSummary(len(tasks) + skipped, skipped, sum(by_status.values()), by_status)
 
 
-def _record_of(task: RunTask, result, kill_after: float) -> dict:
+def _add_run(db, key: tuple[int, int], rec: dict) -> None:
+    """Store ``rec``; a record the database refuses is stored as the run's crash."""
+    import sqlite3
+
+    prog = rec.pop("progress", None) or []
+    try:
+        db.add_run(*key, rec, prog)
+    except (sqlite3.Error, TypeError, ValueError, OverflowError) as exc:
+        crash = {"seed": rec["seed"], "status": "crash", "solved": False,
+                 "message": f"the run's record could not be stored: {type(exc).__name__}: {exc}",
+                 "wall time": rec.get("wall time")}  # fmt: skip
+        db.add_run(*key, crash)
+        rec["status"] = "crash"  # for the caller's counts
+
+
+def check_loadable(planners: Sequence[str]) -> None:
+    """Every spec parses and every ``module:Class`` imports and instantiates, else ValueError.
+
+    The user modules are loaded in a worker process, as the runs will load them, never in the
+    sweep's parent (whose copy of each problem judges the runs).
+    """
+    specs = [parse_spec(p) for p in planners]
+    users = list(dict.fromkeys(s.text for s in specs if ":" in s.base))
+    if not users:
+        return
+    for i, result in run_tasks(_probe_spec, users, workers=1, timeout_s=_PROBE_S):
+        if isinstance(result, TaskTimeout):
+            raise ValueError(f"planner spec {users[i]!r}: loading took over {_PROBE_S:g} s")
+        if isinstance(result, TaskError):
+            raise ValueError(f"planner spec {users[i]!r}: cannot be loaded: {result}")
+        if result is not None:
+            raise ValueError(result)
+
+
+_PROBE_S = 120.0  # s to import and instantiate a user's planner class
+
+
+def _probe_spec(text: str) -> str | None:
+    """In a worker: load the spec's planner; the error in one line, or None."""
+    try:
+        make_bench_planner(parse_spec(text))
+    except ValueError as exc:
+        return str(exc)
+    except Exception as exc:  # noqa: BLE001 - any failure to load is the user's bad input
+        return f"planner spec {text!r}: cannot be loaded: {type(exc).__name__}: {exc}"
+    return None
+
+
+def _record_of(task: RunTask, result, kill_after: float, judge: Judge) -> dict:
     if isinstance(result, TaskTimeout):
         return {
             "seed": task.seed,
@@ -295,7 +391,10 @@ def _record_of(task: RunTask, result, kill_after: float) -> dict:
             "message": str(result),
             "stats": {"traceback": result.traceback},
         }
-    return result
+    if not isinstance(result, dict) or result.get("status") not in ("returned", "crash"):
+        return {"seed": task.seed, "status": "crash", "solved": False,
+                "message": f"the run returned {type(result).__name__}, not a record"}  # fmt: skip
+    return judge(result)
 
 
 def _cpu() -> str:

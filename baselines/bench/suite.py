@@ -1,14 +1,16 @@
 """The scenario suite of ``gcm bench``: shipped scenarios plus ``scenarios/suite/*.yaml``.
 
 ``scenarios/suite/`` holds generated forests of increasing density (``dense-*``, 4 robots),
-fleets of 2 to 8 robots in the same kind of forest (``fleet-*``), a planar scenario
+fleets of 2 to 8 robots in the same kind of forest (``fleet-*``), forests of density 0.06 with
+24, 32, 48 and 96 robots (``large-*``, suite ``large`` without the 96), a planar scenario
 (``planar_open``), and ``enclosed``, whose goal is sealed in a box: valid start and goal, no
 path, so every planner must report "no path". The generated files are made by
 ``python -m baselines.bench.suite`` from the seeds and sizes in :data:`GENERATED` (rerun it after
 changing the generator; the files are committed so a sweep does not depend on it).
 
-A suite name (``quick``, ``full``) or a comma-separated list of scenario names or paths selects
-the scenarios of a sweep (:func:`resolve_scenarios`).
+The shipped ``forest_hard`` (the paper's Fig. 7 layout) is suite ``hard``. A suite name
+(``quick``, ``large``, ``hard``, ``full``) or a comma-separated list of scenario names or paths
+selects the scenarios of a sweep (:func:`resolve_scenarios`).
 """
 
 from __future__ import annotations
@@ -26,11 +28,15 @@ SUITE_DIR = SCENARIO_DIR / "suite"
 GENERATED: dict[str, dict] = {
     **{f"dense-{d:g}": {"seed": 1, "density": d, "n_robots": 4} for d in (0.02, 0.04, 0.08)},
     **{f"fleet-{n}": {"seed": 2, "density": 0.03, "n_robots": n} for n in (2, 3, 4, 6, 8)},
+    # issue 18's large fleets: `gcm generate forest --seed 1 --robots N` (density 0.06)
+    **{f"large-{n}": {"seed": 1, "density": 0.06, "n_robots": n} for n in (24, 32, 48, 96)},
 }
 HANDWRITTEN = ("planar_open", "enclosed")
 
 SUITES: dict[str, list[str]] = {
     "quick": ["open", "academic", "dense-0.02", "dense-0.08", "fleet-2", "fleet-8", "enclosed"],
+    "large": ["large-24", "large-32", "large-48"],  # large-96 is in full only (slow)
+    "hard": ["forest_hard"],  # the paper's Fig. 7 layout (gcm_env.forest_hard)
     "full": [
         *list_scenarios(),
         *GENERATED,

@@ -1,15 +1,18 @@
 """The ``gcm`` command: the core's subcommands plus ``plan`` and ``plot``.
 
 * ``gcm plan SCENARIO [--seed S] [--time-limit SECONDS] [--neb-iters K] [--shortcut-iters K]
-  [--shortcut-rounds R] [--margin M] [--planner trrt|trrt-mono|atrrt] [--sampler gcm|standard]
-  [--dt 0.1] --out PLAN.json`` runs :func:`baselines.planning.pipeline.run_pipeline`: plans start to
-  goal (T-RRT by default) keeping ``--margin`` m from the bounds, smooths with ``K`` NEB sweeps,
-  shortcuts, builds a continuous-velocity trajectory (``--v-max``, ``--a-max``) and writes
-  ``PLAN.json`` atomically. ``--time-limit`` bounds planning, smoothing and shortcutting
-  together. ``--out`` is checked before any planning. Exit codes: 0 with a valid path, 3 when
-  no path was found within the budget (nothing is written), 2 on bad input. The first Ctrl-C
-  (at any stage up to the write) stops the stage in progress and writes the best result so
-  far; before T-RRT has a path there is none, and the exit code is 3.
+  [--shortcut-rounds R] [--margin M] [--planner trrt|trrt-mono|trrt-single|atrrt] [--sampler
+  gcm|standard] [--dt 0.1] --out PLAN.json`` runs :func:`baselines.planning.pipeline.run_pipeline`:
+  plans start to goal (T-RRT by default) keeping ``--margin`` m from the bounds, smooths with ``K``
+  NEB sweeps, shortcuts, builds a continuous-velocity trajectory (``--v-max``, ``--a-max``) and
+  writes ``PLAN.json`` atomically. ``--time-limit`` bounds the whole command (compilation aside):
+  planning, smoothing and shortcutting share what is left of it after loading and the time measured
+  for the path costs and the trajectory that follow (``params.time_limit`` in the plan is that
+  share, ``params.command_time_limit`` the option). ``--out`` is checked before any planning. Exit
+  codes: 0 with a valid path, 3 when no path was found within the budget (nothing is written), 2 on
+  bad input (a goal that is the start included: nothing to plan). The first Ctrl-C (at any stage up
+  to the write) stops the stage in progress and writes the best result so far; before T-RRT has a
+  path there is none, and the exit code is 3.
 * ``gcm plot PLAN.json --out DIR`` draws the paper's figures for a plan
   (:func:`baselines.planning.plots.plot_plan`).
 
@@ -19,7 +22,7 @@ the time of every path waypoint or corner-blend middle, re-checked as a path; ``
 whether they are trajectory samples), ``times`` (M, s), ``duration``, ``lambda2`` and ``cost``
 (M each), ``path`` (the final geometric path), ``smoothed_path`` (after NEB alone),
 ``raw_waypoints`` (the planner's path) with ``raw_cost`` and ``raw_lambda2``, ``average_cost``
-(gcm-model.md section 3: mean, max, work of ``raw``, ``smoothed`` and ``path``), ``stats``
+(docs/gcm-model.md section 3: mean, max, work of ``raw``, ``smoothed`` and ``path``), ``stats``
 (``planner``, ``smoother``, ``shortcut`` rounds, ``trajectory``, timings ``plan``, ``smooth``,
 ``shortcut``, ``trajectory``, ``total`` in s), ``interrupted`` and ``params`` (everything used).
 """
@@ -28,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -36,13 +40,22 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+# Before numpy loads OpenBLAS (the `gcm` command imports this module first). The model solves
+# one small N x N eigenproblem per configuration, and OpenBLAS's threads only contend for them:
+# with 2 threads on a loaded 2-core machine a 100 x 100 eigvalsh took 10 ms, with one 1 ms.
+# Worker processes (gcm bench, gcm demos) inherit it. A value set by the user is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 
 from baselines.cli.bench import add_bench_commands
 from baselines.cli.demos import add_demos_command
 from baselines.cli.evaluate import add_evaluate_command
+from baselines.planning import defaults
 from gcm_env import cli as core_cli
+from gcm_env.argtypes import float_in, int_in
 from gcm_env.atomic import atomic_write_text
+from gcm_env.jsonsafe import json_safe
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -52,17 +65,17 @@ EXIT_NO_PATH = 3
 # ----------------------------------------------------------------------------- argument types
 
 
-# Every option has a range (gcm_env.cli.float_in / int_in): out-of-range values are refused
+# Every option has a range (gcm_env.argtypes.float_in / int_in): out-of-range values are refused
 # by argparse, naming the option, before any work is done.
 _MAX_INT = 2**63 - 1  # numpy seeds and counters
-_positive_float = core_cli.float_in(0.0, 1e6, open_lo=True)
-_non_negative_int = core_cli.int_in(0, _MAX_INT)
-_positive_int = core_cli.int_in(1, _MAX_INT)
-_dt = core_cli.float_in(1e-3, 1e3)  # s: finer would sample a 1000 s trajectory 1e6+ times
-_resolution = core_cli.float_in(1e-4, 10.0)  # m of motion between validity checks
-_delta = core_cli.float_in(0.0, 100.0, open_lo=True)  # m, the planner's step
-_limit = core_cli.float_in(0.0, 1e3, open_lo=True)  # m/s, m/s^2
-_neb_iters = core_cli.int_in(0, 1_000_000)
+_positive_float = float_in(0.0, 1e6, open_lo=True)
+_non_negative_int = int_in(0, _MAX_INT)
+_positive_int = int_in(1, _MAX_INT)
+_dt = float_in(1e-3, 1e3)  # s: finer would sample a 1000 s trajectory 1e6+ times
+_resolution = float_in(1e-4, 10.0)  # m of motion between validity checks
+_delta = float_in(0.0, 100.0, open_lo=True)  # m, the planner's step
+_limit = float_in(0.0, 1e3, open_lo=True)  # m/s, m/s^2
+_neb_iters = int_in(0, 1_000_000)
 
 
 # ----------------------------------------------------------------------------- progress
@@ -202,18 +215,55 @@ class _StageProgress:
             self.bar = None
 
 
+def _refuse_still_fleet(scenario) -> None:
+    """``ValueError`` (one line) when the goal is the start: there is no motion to plan, and a
+    plan of one waypoint is no trajectory (``gcm plot`` needs two)."""
+    start, goal = np.asarray(scenario.start), np.asarray(scenario.goal)
+    dyaw = np.abs((goal[:, 3] - start[:, 3] + np.pi) % (2 * np.pi) - np.pi)
+    if np.max(np.abs(goal[:, :3] - start[:, :3])) <= 1e-9 and np.max(dyaw) <= 1e-9:
+        where = scenario.source or scenario.name
+        raise ValueError(f"{where}: fleet.goal is fleet.start: nothing to plan")
+
+
+_MIN_PIPELINE_SHARE = 0.25  # of --time-limit, whatever the estimate of the rest
+
+
+def _epilogue_s(problem, budget: float) -> float:
+    """Seconds to keep out of the pipeline's budget for the work after its stages: the path
+    costs (six, each :meth:`GCMObjective.n_samples_for` configurations of the straight line),
+    the trajectory's checks and the plan's lambda2 (about four configurations per
+    ``resolution`` of the longest robot's straight line). Measured: one batched model call on
+    the start; its first call (compiled code loaded) is not counted. At most 3/4 of it."""
+    sc = problem.scenario
+    q = np.repeat(np.asarray(sc.start, dtype=float)[None], 16, axis=0)
+    problem.model.evaluate_state(q[:1])
+    t0 = time.perf_counter()
+    problem.model.evaluate_state(q)
+    per_config = (time.perf_counter() - t0) / len(q)
+    line = np.stack([sc.start, sc.goal])
+    reach = float(np.max(np.linalg.norm(sc.goal[:, :3] - sc.start[:, :3], axis=1)))
+    n = 6 * problem.objective.n_samples_for(line)
+    n += 4 * reach / problem.checker.resolution  # corner blends, checked and re-checked
+    return min((1.0 - _MIN_PIPELINE_SHARE) * budget, per_config * n)
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """``gcm plan``: parse, run :func:`baselines.planning.pipeline.run_pipeline`, write PLAN.json.
 
-    ``--time-limit`` bounds the whole pipeline (planning, NEB, shortcutting); the output is
-    checked for writability before any work. The first Ctrl-C (at any stage, up to the write)
-    stops the stage in progress and writes the best result so far.
+    ``--time-limit`` bounds the whole command from here (compilation aside): loading and
+    building the problem count, and the pipeline's budget (planning, NEB, shortcutting) leaves
+    out the time measured for what follows it (:func:`_epilogue_s`). The output is checked for
+    writability before any work. The first Ctrl-C (at any stage, up to the write) stops the
+    stage in progress and writes the best result so far.
     """
+    from dataclasses import replace
+
     from baselines.planning.pipeline import PipelineConfig, run_pipeline
     from baselines.planning.trajectory import TrajectoryLimits
     from gcm_env.atomic import check_writable
     from gcm_env.scenario import load_scenario
 
+    t_command = time.perf_counter()
     out = Path(args.out)
     check_writable(out, make_folders=True)  # before planning: a bad --out fails at once
     config = PipelineConfig(
@@ -231,7 +281,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
         guide=False if getattr(args, "no_guide", False) else None,
     )
     scenario = load_scenario(args.scenario)
+    _refuse_still_fleet(scenario)
     problem = config.build_problem(scenario)
+    if config.time_limit is not None:
+        reserve = _epilogue_s(problem, config.time_limit)
+        left = config.time_limit - (time.perf_counter() - t_command) - reserve
+        config = replace(config, time_limit=max(left, _MIN_PIPELINE_SHARE * config.time_limit))
     show = sys.stderr.isatty() and not args.quiet
     bars = _StageProgress(show, args.planner)
     with _StopFlag() as stop:  # held through the write: one Ctrl-C never loses a found plan
@@ -243,7 +298,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             print(f"gcm plan: {res.failure}", file=sys.stderr)
             return EXIT_NO_PATH
         doc = _plan_document(args, scenario, problem, config, res)
-        atomic_write_text(out, json.dumps(core_cli.json_safe(doc), allow_nan=False))
+        atomic_write_text(out, json.dumps(json_safe(doc), allow_nan=False))
     st = res.stats
     print(
         f"wrote {out}: {len(res.raw)} raw waypoints in {st['timings']['plan']:.2f} s "
@@ -266,7 +321,9 @@ def _plan_document(args, scenario, problem, config, res) -> dict:
     if not problem.bounds_checker.check_path(waypoints)[0]:
         times, waypoints = np.asarray(traj.times, dtype=float), np.array(traj.waypoints)
         samples = "path (the trajectory samples failed the re-check)"
-    ev = problem.model.evaluate(waypoints)
+    # lambda2 and cost only: no Fiedler vectors, no adjacency (for N > 12 an eigh with vectors
+    # costs three eigvalsh)
+    lambda2, cost, _ = problem.model.evaluate_state(waypoints)
     plan = res.plan
     return {
         "scenario": scenario.name,
@@ -277,8 +334,8 @@ def _plan_document(args, scenario, problem, config, res) -> dict:
         "waypoints": waypoints,
         "times": times,
         "samples": samples,
-        "lambda2": ev.lambda2,
-        "cost": ev.cost,
+        "lambda2": lambda2,
+        "cost": cost,
         "path": res.path,
         "smoothed_path": res.smoothed,
         "raw_waypoints": res.raw,
@@ -299,6 +356,7 @@ def _plan_document(args, scenario, problem, config, res) -> dict:
             "trajectory": asdict(config.limits),
             "yaw_weight": problem.space.yaw_weight,
             "dt": args.dt,
+            "command_time_limit": args.time_limit,  # time_limit: the pipeline's share of it
         },
     }
 
@@ -368,8 +426,8 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
         type=_positive_float,
         default=60.0,
         metavar="SECONDS",
-        help="wall-time budget of the whole pipeline: planning, NEB and shortcutting share it "
-        "(default 60 s)",
+        help="wall-time budget of the whole command: planning, NEB and shortcutting share what "
+        "the rest leaves of it (default 60 s)",
     )
     p.add_argument(
         "--max-iterations",
@@ -380,30 +438,30 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--neb-iters",
         type=_neb_iters,
-        default=10,
+        default=defaults.NEB_ITERS,
         metavar="K",
-        help="NEB smoothing sweeps (default 10; 0 keeps the raw path)",
+        help="NEB smoothing sweeps (default %(default)s; 0 keeps the raw path)",
     )
     p.add_argument(
         "--shortcut-iters",
-        type=core_cli.int_in(0, 1_000_000),
-        default=600,
+        type=int_in(0, 1_000_000),
+        default=defaults.SHORTCUT_ITERS,
         metavar="K",
-        help="shortcut attempts per round (default 600; 0: no shortcutting)",
+        help="shortcut attempts per round (default %(default)s; 0: no shortcutting)",
     )
     p.add_argument(
         "--shortcut-rounds",
-        type=core_cli.int_in(0, 1000),
-        default=2,
+        type=int_in(0, 1000),
+        default=defaults.SHORTCUT_ROUNDS,
         metavar="R",
-        help="rounds of shortcutting, each followed by NEB (default 2)",
+        help="rounds of shortcutting, each followed by NEB (default %(default)s)",
     )
     p.add_argument(
         "--margin",
-        type=core_cli.float_in(0.0, 10.0),
-        default=0.05,
+        type=float_in(0.0, 10.0),
+        default=defaults.MARGIN,
         metavar="M",
-        help="clearance kept from every bound, m (default 0.05; 0: plan up to the bounds)",
+        help="clearance kept from every bound, m (default %(default)s; 0: plan up to the bounds)",
     )
     p.add_argument(
         "--planner", choices=PLANNERS, default="trrt", help="default trrt (bidirectional)"
@@ -422,8 +480,8 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--resolution",
         type=_resolution,
-        default=0.05,
-        help="validity checking resolution, m of motion of any robot (default 0.05)",
+        default=defaults.RESOLUTION,
+        help="validity checking resolution, m of motion of any robot (default %(default)s)",
     )
     p.add_argument("--dt", type=_dt, default=0.1, help="trajectory sampling step, s [0.001, 1000]")
     p.add_argument("--v-max", type=_limit, default=1.0, help="robot speed limit, m/s")

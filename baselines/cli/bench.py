@@ -22,7 +22,8 @@ from typing import Any
 __all__ = ["add_bench_commands"]
 
 
-from gcm_env.cli import float_in, int_in
+from baselines.cli.seeds import parse_seeds
+from gcm_env.argtypes import float_in, int_in
 
 _positive_float = float_in(0.0, 1e7, open_lo=True)
 _non_negative_float = float_in(0.0, 1e7)
@@ -30,20 +31,8 @@ _count = int_in(1, 10_000_000)
 
 
 def _seeds(text: str) -> list[int]:
-    """``S`` (seeds 0..S-1), ``A-B`` (inclusive) or ``a,b,c``."""
-    try:
-        if "," in text:
-            out = [int(t) for t in text.split(",") if t.strip()]
-        elif "-" in text.strip("-"):
-            a, b = text.split("-", 1)
-            out = list(range(int(a), int(b) + 1))
-        else:
-            out = list(range(int(text)))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected S, A-B or a,b,c seeds, got {text!r}") from None
-    if not out or min(out) < 0 or len(out) > 100_000 or len(set(out)) != len(out):
-        raise argparse.ArgumentTypeError(f"expected distinct seeds >= 0, got {text!r}")
-    return out
+    """``S`` (seeds 0..S-1), ``A-B``, ``a,b,c`` or a mix (:mod:`baselines.cli.seeds`)."""
+    return parse_seeds(text, bare_count=True)
 
 
 def _interrupt(signum, frame) -> None:
@@ -119,8 +108,8 @@ def add_bench_commands(sub: Any) -> None:
     p.add_argument(
         "--planners",
         required=True,
-        help="comma-separated specs: trrt, trrt-mono, move3d, atrrt (each also -standard), "
-        "ompl-trrt, or module:Class; suffixes +neb[K], +shortcut, +samples",
+        help="comma-separated specs: trrt, trrt-single, trrt-mono, move3d, atrrt (each also "
+        "-standard), ompl-trrt, or module:Class; suffixes +neb[K], +shortcut, +samples",
     )
     p.add_argument(
         "--scenarios",

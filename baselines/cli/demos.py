@@ -3,8 +3,9 @@
 ``gcm demos ENV_ID [--env-kwarg KEY=VALUE ...] --episodes N [--seed S] --dataset-id ID
 [--root DIR] [--workers K] [--ray [ADDRESS]] [--keep-failures]`` (see
 :func:`baselines.data.demos.make_demos`). Exit codes: 0 when the dataset is written, 2 on bad input,
-3 when no episode could be kept, 130 when interrupted (the finished episodes are kept: the same
-command resumes).
+3 when no episode could be kept, 130 when interrupted by Ctrl-C and 143 by SIGTERM (one line,
+no traceback; the finished episodes are kept: the same command resumes). A second run on the
+same root and id while one is writing it is refused (exit 2) before any work.
 """
 
 from __future__ import annotations
@@ -16,12 +17,12 @@ from dataclasses import replace
 from typing import Any
 
 from baselines.cli.evaluate import add_expert_option, parse_env_kwarg
-from gcm_env.cli import int_in
+from gcm_env.argtypes import int_in
 
 __all__ = ["add_demos_command", "cmd_demos"]
 
 EXIT_NONE_KEPT = 3
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 128 + 15
 
 
 _count = int_in(1, 10_000_000)
@@ -78,9 +79,21 @@ def add_demos_command(sub: Any) -> None:
 
 
 def cmd_demos(args: argparse.Namespace) -> int:
-    from baselines.data.demos import _progress_printer, make_demos
+    from baselines.data.demos import interrupt_on_sigterm, signal_of
+
+    with interrupt_on_sigterm():
+        try:
+            return _run(args)
+        except KeyboardInterrupt as stop:  # before the episodes (checks, the shared reference)
+            print("gcm demos: interrupted before the episodes started", file=sys.stderr)
+            return 128 + signal_of(stop)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from baselines.data.demos import _progress_printer, check_seeds, make_demos
     from baselines.policies.expert import ExpertConfig
 
+    check_seeds(args.seed, args.episodes)  # before any work
     expert = ExpertConfig().with_overrides(dict(args.expert))
     changes = {}
     if args.max_iterations is not None:
@@ -106,6 +119,7 @@ def cmd_demos(args: argparse.Namespace) -> int:
             ray=args.ray,
             keep_failures=args.keep_failures,
             on_episode=on_episode,
+            on_note=lambda text: print(f"gcm demos: note: {text}", file=sys.stderr),
         )
     except RuntimeError as exc:
         print(f"gcm demos: {exc}", file=sys.stderr)
@@ -113,12 +127,15 @@ def cmd_demos(args: argparse.Namespace) -> int:
     finally:
         close()
     if summary.interrupted:
+        import signal
+
+        name = signal.Signals(summary.signal).name
         print(
-            f"gcm demos: interrupted after {summary.episodes} of {args.episodes} episodes; they "
-            "are kept: run the same command to resume",
+            f"gcm demos: interrupted ({name}) after {summary.episodes} of {args.episodes} "
+            "episodes; they are kept: run the same command to resume",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
+        return 128 + summary.signal
     ran = summary.episodes - summary.resumed
     rate = f", {ran / max(summary.wall_s, 1e-9) * 60:.1f} episodes/min" if ran else ""
     print(

@@ -1,13 +1,15 @@
 """``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.data.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
-  [--video OUT.mp4] [-q]``. POLICY is ``expert``, a controller (``go-to-goal``, ``gradient``,
-  ``potential-field``, ``predictive-field``) or a policy saved
-  by ``train/`` (``models/NAME`` or its ``policy.pt``). ``--seeds`` takes ``A-B`` (inclusive),
-  a comma list, or both (``1,5,10-19``). ``--env-kwarg`` values are read as YAML
+  [--video OUT.mp4] [--shield] [-q]``. POLICY is ``expert``, a controller (``go-to-goal``,
+  ``gradient``, ``potential-field``, ``predictive-field``, ``predictive-detour``) or a policy
+  saved by ``train/`` (``models/NAME`` or its ``policy.pt``). ``--seeds`` takes ``A-B``
+  (inclusive), a comma list, or both (``1,5,10-19``). ``--env-kwarg`` values are read as YAML
   (``start_noise=0.1``, ``scenario=my.yaml``, ``task_config={terminate_on_low_lambda2: true}``).
 * Prints the summary; ``--json`` writes ``{"episodes": [...], "summary": {...}, ...}``
   atomically; ``--video`` renders the first seed's episode (needs moviepy, the ``dev`` extra).
+  ``--shield`` wraps POLICY in the safety filter (:mod:`baselines.policies.shield`): each row
+  gains ``shield_interventions``, the summary ``shield_rate`` (replaced steps / all steps).
   Exit 0 on success, 2 on bad input.
 """
 
@@ -20,29 +22,11 @@ from typing import Any
 
 import yaml
 
+from baselines.cli.seeds import parse_seeds
 from gcm_env.atomic import atomic_output, atomic_write_text, check_writable
-from gcm_env.cli import json_safe
+from gcm_env.jsonsafe import json_safe
 
 __all__ = ["add_evaluate_command", "cmd_evaluate", "parse_env_kwarg", "parse_seeds"]
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``"A-B"`` (inclusive), ``"1,2,3"`` or a mix; raises ``ArgumentTypeError`` naming the part."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        lo, sep, hi = part.partition("-")
-        try:
-            a = int(lo)
-            b = int(hi) if sep else a
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"seeds: {part!r} is not N or A-B") from None
-        if a < 0 or b < a:
-            raise argparse.ArgumentTypeError(f"seeds: {part!r} must be >= 0 with A <= B")
-        seeds.extend(range(a, b + 1))
-    if len(set(seeds)) != len(seeds):
-        raise argparse.ArgumentTypeError(f"seeds: {text!r} lists a seed twice")
-    return seeds
 
 
 def parse_env_kwarg(text: str) -> tuple[str, Any]:
@@ -74,8 +58,8 @@ def add_evaluate_command(sub: Any) -> None:
     p.add_argument(
         "policy",
         metavar="POLICY",
-        help="expert, go-to-goal, gradient, potential-field, predictive-field, or a policy saved "
-        "by train/ (folder or policy.pt)",
+        help="expert, go-to-goal, gradient, potential-field, predictive-field, predictive-detour, "
+        "or a policy saved by train/ (folder or policy.pt)",
     )
     p.add_argument("--env", required=True, metavar="ENV_ID", help="registered id, gcm_env/...")
     p.add_argument(
@@ -90,6 +74,11 @@ def add_evaluate_command(sub: Any) -> None:
     add_expert_option(p, "POLICY expert: ")
     p.add_argument("--json", default=None, metavar="OUT", help="write rows and summary here")
     p.add_argument("--video", default=None, metavar="OUT.mp4", help="render the first episode")
+    p.add_argument(
+        "--shield",
+        action="store_true",
+        help="wrap POLICY in the safety filter; reports how often it replaced the action",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
 
@@ -109,8 +98,11 @@ def _progress(total: int, quiet: bool):
     return update, bar.close
 
 
-def record_video(policy_spec: Any, env_id: str, env_kwargs: dict, seed: int, out: str) -> None:
-    """Render one episode of the policy to ``out`` (mp4 through moviepy), atomically."""
+def record_video(
+    policy_spec: Any, env_id: str, env_kwargs: dict, seed: int, out: str, shield: bool = False
+) -> None:
+    """Render one episode of the policy (shielded if ``shield``) to ``out`` (mp4 through
+    moviepy), atomically."""
     import gymnasium as gym
 
     from baselines.data.evaluate import make_policy
@@ -121,6 +113,10 @@ def record_video(policy_spec: Any, env_id: str, env_kwargs: dict, seed: int, out
         raise ValueError("--video needs moviepy (pip install moviepy, in the dev extra)") from None
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
     policy = make_policy(policy_spec)
+    if shield:
+        from baselines.policies.shield import Shield
+
+        policy = Shield(policy)
     obs, _ = env.reset(seed=seed)
     policy.reset(env, seed)
     frames, done = [env.render()], False
@@ -151,7 +147,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         policy.name = "expert " + " ".join(f"{k}={v}" for k, v in args.expert)
     update, close = _progress(len(args.seeds), args.quiet)
     try:
-        result = evaluate(policy, args.env, args.seeds, env_kwargs, on_episode=update)
+        result = evaluate(
+            policy, args.env, args.seeds, env_kwargs, on_episode=update, shield=args.shield
+        )
     finally:
         close()
     s = result["summary"]
@@ -162,9 +160,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"{s['violations_by_cause']}, lambda2 mean {s['mean_lambda2']:.3f} "
         f"min {s['min_lambda2']:.3f}, steps {s['mean_steps']:.0f}, "
         f"return {s['mean_return']:.1f}, compute {s['compute_s_per_episode']:.4f} s/episode"
+        + (f", shield replaced {s['shield_rate']:.1%} of steps" if "shield_rate" in s else "")
     )
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(json_safe(result), indent=1) + "\n")
     if args.video is not None:
-        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video)
+        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video, args.shield)
     return 0

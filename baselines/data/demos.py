@@ -6,9 +6,12 @@ workers or the backend. Each episode runs in a worker (:func:`baselines.data.par
 local processes, or Ray; :mod:`baselines.data.demos_worker`) and comes back as an
 :class:`EpisodeRecord`; the main process writes it at
 once to a staging folder, so an interrupted run keeps every finished episode and the same
-command resumes it. When every episode is in, the kept ones (successful, violation-free and
-``lambda2 >= lambda2_min`` at every step, unless ``keep_failures``) become the Minari dataset
-``ROOT/ID`` (built beside it and renamed into place), with:
+command resumes it. One run at a time writes a dataset (a lock on ``ROOT/ID``), and a resumed
+run adopts only the staged episodes that carry its identity (seed, settings, code digest).
+Ctrl-C, or SIGTERM under :func:`interrupt_on_sigterm`, stops a run cleanly at any point. When
+every episode is in, the kept ones (successful, violation-free and ``lambda2 >= lambda2_min``
+at every step, unless ``keep_failures``) become the Minari dataset ``ROOT/ID`` (built in the
+staging folder and renamed into place), with:
 
 * ``observations``, ``actions``, ``rewards``, ``terminations``, ``truncations`` of the
   Gymnasium env (``dataset.recover_environment()`` rebuilds it, kwargs included);
@@ -16,35 +19,46 @@ command resumes it. When every episode is in, the kept ones (successful, violati
   ``lambda2 < lambda2_min``, the Safety-Gymnasium convention), ``cause`` (bytes: ``b""`` while
   running, else the termination cause), ``success``, ``min_clearance``, ``goal_distance``;
 * metadata key ``gcm_env`` (in the dataset's ``metadata.json``, also
-  ``dataset.storage.metadata["gcm_env"]``): package version, env id and kwargs, seeds, expert
-  and planner parameters, and per episode its seed, success and violation flags;
+  ``dataset.storage.metadata["gcm_env"]``): package version and code digest
+  (:func:`code_digest`), env id and kwargs, seeds, expert and planner parameters, and per
+  episode its seed, success and violation flags;
 * ``ROOT/ID/per_robot.npz``: the per-robot (PettingZoo) view of the same episodes, see
   :data:`PER_ROBOT_LAYOUT`.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from baselines.data.demos_worker import EpisodeRecord, record_episode, record_task, warm_up
 from baselines.policies.expert import ExpertConfig, ExpertPolicy
 from gcm_env.atomic import atomic_output, atomic_write_text
 
 __all__ = [
     "PER_ROBOT_LAYOUT",
+    "SEED_MAX",
     "DemoSummary",
     "EpisodeRecord",
+    "Interrupted",
+    "check_seeds",
+    "code_digest",
+    "interrupt_on_sigterm",
     "make_demos",
     "record_episode",
     "load_per_robot",
@@ -63,132 +77,11 @@ PER_ROBOT_LAYOUT: dict[str, str] = {
 }
 
 _STAGING = ".gcm-demos-staging"
+_LOCK = "lock"  # in ROOT/.gcm-demos-staging/ID: flock'ed by the one writer of ID, holds its pid
+_MANIFEST = "manifest.json"
 
-
-@dataclass
-class EpisodeRecord:
-    """One expert episode, as recorded by a worker."""
-
-    seed: int
-    observations: np.ndarray  # (T + 1, D) float32
-    actions: np.ndarray  # (T, A) float32
-    rewards: np.ndarray  # (T,)
-    terminations: np.ndarray  # (T,) bool
-    truncations: np.ndarray  # (T,) bool
-    infos: dict[str, np.ndarray]  # each (T + 1,)
-    agent_observations: np.ndarray  # (T + 1, N, D_agent) float32
-    agent_actions: np.ndarray  # (T, N, a) float32
-    success: bool
-    violation: bool
-    low_lambda2_steps: int
-    planning_s: float
-    plans: int
-    wall_s: float
-
-    @property
-    def steps(self) -> int:
-        return len(self.actions)
-
-    @property
-    def clean(self) -> bool:
-        """Successful, violation-free, ``lambda2 >= lambda2_min`` at every step."""
-        return self.success and not self.violation and self.low_lambda2_steps == 0
-
-    def save(self, path: Path) -> None:
-        arrays = {k: v for k, v in vars(self).items() if isinstance(v, np.ndarray)}
-        arrays.update({f"info_{k}": v for k, v in self.infos.items()})
-        scalars = {k: v for k, v in vars(self).items() if not isinstance(v, np.ndarray | dict)}
-        with atomic_output(path) as tmp, open(tmp, "wb") as f:
-            np.savez(f, _scalars=np.asarray(json.dumps(scalars)), **arrays)
-
-    @classmethod
-    def load(cls, path: Path) -> EpisodeRecord:
-        with np.load(path, allow_pickle=False) as z:
-            scalars = json.loads(str(z["_scalars"]))
-            infos = {k[5:]: z[k] for k in z.files if k.startswith("info_")}
-            arrays = {k: z[k] for k in z.files if not k.startswith(("info_", "_"))}
-        return cls(**scalars, **arrays, infos=infos)
-
-
-# ----------------------------------------------------------------------------- one episode
-
-_ENVS: dict[str, Any] = {}  # per worker process: one env per (id, kwargs)
-
-
-def _env(env_id: str, env_kwargs: Mapping[str, Any]):
-    import gymnasium as gym
-
-    import gcm_env  # noqa: F401 - registers the ids
-
-    key = json.dumps([env_id, env_kwargs], sort_keys=True, default=str)
-    if key not in _ENVS:
-        _ENVS[key] = gym.make(env_id, **dict(env_kwargs))
-    return _ENVS[key]
-
-
-def record_episode(
-    env_id: str,
-    seed: int,
-    *,
-    env_kwargs: Mapping[str, Any] | None = None,
-    expert: ExpertConfig | None = None,
-) -> EpisodeRecord:
-    """Run the planner expert for one episode of ``env_id`` reset with ``seed``."""
-    t0 = time.perf_counter()
-    env = _env(env_id, env_kwargs or {})
-    policy = ExpertPolicy(expert)
-    obs, info = env.reset(seed=int(seed))
-    policy.reset(env, seed=int(seed))
-    sim = env.unwrapped.sim
-    lam_min = sim.scenario.gcm.lambda2_min
-    obs_l, act_l, rew_l, term_l, trunc_l = [obs], [], [], [], []
-    agent_obs, agent_act = [sim.task.observe_agents(sim.state)], []
-    infos: dict[str, list] = {k: [] for k in _INFO_KEYS}
-    _append_info(infos, info, lam_min)
-    terminated = truncated = False
-    while not (terminated or truncated):
-        action = policy.act(obs)
-        obs, reward, terminated, truncated, info = env.step(action)
-        obs_l.append(obs)
-        act_l.append(action)
-        rew_l.append(reward)
-        term_l.append(terminated)
-        trunc_l.append(truncated)
-        agent_obs.append(sim.task.observe_agents(sim.state))
-        agent_act.append(np.asarray(action, dtype=np.float32).reshape(sim.n_robots, -1))
-        _append_info(infos, info, lam_min)
-    info_arrays = {k: np.asarray(v) for k, v in infos.items()}
-    info_arrays["cause"] = info_arrays["cause"].astype("S")
-    cause = info.get("termination_cause", "")
-    return EpisodeRecord(
-        seed=int(seed),
-        observations=np.asarray(obs_l, dtype=np.float32),
-        actions=np.asarray(act_l, dtype=np.float32),
-        rewards=np.asarray(rew_l, dtype=np.float64),
-        terminations=np.asarray(term_l, dtype=bool),
-        truncations=np.asarray(trunc_l, dtype=bool),
-        infos=info_arrays,
-        agent_observations=np.asarray(agent_obs, dtype=np.float32),
-        agent_actions=np.asarray(agent_act, dtype=np.float32),
-        success=bool(info.get("is_success", False)),
-        violation=bool(terminated and cause not in ("success", "")),
-        low_lambda2_steps=int(np.sum(info_arrays["cost"][1:] > 0)),
-        planning_s=float(policy.planning_s),
-        plans=int(policy.plans),
-        wall_s=time.perf_counter() - t0,
-    )
-
-
-_INFO_KEYS = ("lambda2", "cost", "cause", "success", "min_clearance", "goal_distance")
-
-
-def _append_info(infos: dict[str, list], info: Mapping[str, Any], lam_min: float) -> None:
-    infos["lambda2"].append(float(info["lambda2"]))
-    infos["cost"].append(1.0 if float(info["lambda2"]) < lam_min else 0.0)
-    infos["cause"].append(str(info.get("termination_cause", "")))
-    infos["success"].append(bool(info.get("is_success", False)))
-    infos["min_clearance"].append(float(info.get("min_clearance", np.inf)))
-    infos["goal_distance"].append(float(info.get("goal_distance", np.nan)))
+#: Episode seeds are stored as int64 (Minari, ``per_robot.npz``): the last one is at most this.
+SEED_MAX = 2**63 - 1
 
 
 # ----------------------------------------------------------------------------- a dataset
@@ -206,6 +99,60 @@ class DemoSummary:
     resumed: int  # episodes found finished in the staging folder
     wall_s: float
     interrupted: bool = False
+    signal: int = 0  # the signal that interrupted the run (SIGINT for Ctrl-C)
+    notes: list[str] = field(default_factory=list)  # staged files recomputed, and why
+
+
+class Interrupted(KeyboardInterrupt):
+    """A signal other than Ctrl-C (SIGTERM), turned into an interruption by
+    :func:`interrupt_on_sigterm`: the run stops as it does on Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def signal_of(exc: KeyboardInterrupt) -> int:
+    """The signal behind an interruption (SIGINT for a plain KeyboardInterrupt)."""
+    return int(getattr(exc, "signum", signal.SIGINT))
+
+
+@contextmanager
+def interrupt_on_sigterm() -> Iterator[None]:
+    """While active, SIGTERM raises :class:`Interrupted` (main thread only; else a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Interrupted(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@functools.cache
+def code_digest() -> str:
+    """A digest of the source that makes an episode: ``gcm_env``, ``baselines.planning``,
+    ``baselines.policies`` and the episode worker. It is in the manifest, so a staged episode
+    of other code is never resumed, and a dataset names the code that made it. Computed once
+    per process: the code this process runs is the code it loaded."""
+    import gcm_env
+
+    here = Path(__file__).resolve()
+    base = here.parent.parent  # baselines/
+    files: list[tuple[Path, Path]] = []
+    for pkg in (Path(gcm_env.__file__).resolve().parent, base / "planning", base / "policies"):
+        files += [(f, pkg.parent) for f in pkg.rglob("*.py")]
+    files.append((here.parent / "demos_worker.py", base.parent))
+    h = hashlib.sha256()
+    for f, top in sorted(files):
+        h.update(f.relative_to(top).as_posix().encode() + b"\0")
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _manifest(env_id, env_kwargs, seed, episodes, expert: ExpertConfig, keep_failures) -> dict:
@@ -219,7 +166,26 @@ def _manifest(env_id, env_kwargs, seed, episodes, expert: ExpertConfig, keep_fai
         "keep_failures": bool(keep_failures),
         "expert": expert.to_dict(),
         "gcm_env_version": __version__,
+        "code_digest": code_digest(),
     }
+
+
+def _digest(manifest: Mapping[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(manifest, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def check_seeds(seed: int, episodes: int) -> None:
+    """Episode seeds ``seed .. seed + episodes - 1`` must lie in ``[0, SEED_MAX]``."""
+    for name, value in (("--seed", seed), ("--episodes", episodes)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            raise ValueError(f"{name} must be a whole number, got {value!r}")
+    seed, episodes = int(seed), int(episodes)  # numpy integers would wrap past SEED_MAX
+    last = seed + episodes - 1
+    if seed < 0 or last > SEED_MAX:
+        raise ValueError(
+            f"--seed {seed} with --episodes {episodes} uses seeds {seed} to {last}, beyond the "
+            f"seed range [0, {SEED_MAX}]; use --seed <= {max(SEED_MAX - episodes + 1, 0)}"
+        )
 
 
 def dataset_root(root: str | os.PathLike | None) -> Path:
@@ -262,14 +228,22 @@ def make_demos(
     ray: str | bool | None = None,
     keep_failures: bool = False,
     on_episode: Callable[[EpisodeRecord, int, int], None] | None = None,
+    on_note: Callable[[str], None] | None = None,
 ) -> DemoSummary:
     """Record ``episodes`` expert episodes of ``env_id`` and write the Minari dataset.
+
+    One writer per dataset: ``ROOT/.gcm-demos-staging/ID/lock`` is locked (``flock``) for the
+    whole run, and a second run on the same root and id is refused before any work. Each
+    staged episode carries its identity (its seed and the digest of the run's manifest:
+    settings and code); a resumed run adopts only its own, and recomputes (with a note) any
+    staged file that is damaged, empty or another run's.
 
     Args:
         env_id: a registered Gymnasium id (``gcm_env/...``).
         episodes: number of episodes run (the kept ones become the dataset).
         dataset_id: the Minari id, e.g. ``gcm/academic-expert-v0``.
-        seed: episode ``k`` is reset and planned with seed ``seed + k``.
+        seed: episode ``k`` is reset and planned with seed ``seed + k`` (every one of them in
+            ``[0, SEED_MAX]``).
         root: Minari's root folder (default :func:`dataset_root`).
         env_kwargs: keyword arguments of ``gymnasium.make`` (kept in the env spec).
         expert: the expert's parameters.
@@ -277,19 +251,27 @@ def make_demos(
         keep_failures: keep failed or violating episodes too (flagged in the metadata and the
             ``success`` info).
         on_episode: called as ``on_episode(record, done, total)`` for every finished episode.
+        on_note: called with each note (a staged file recomputed, and why).
+
+    Returns:
+        The summary; ``interrupted`` (and nothing written but the staged episodes) when
+        KeyboardInterrupt (Ctrl-C, or SIGTERM under :func:`interrupt_on_sigterm`) stopped it,
+        also during the final write.
 
     Raises:
-        ValueError: bad input (unknown id, bad kwargs, existing dataset, staging folder of a
-            different run), before any episode runs.
+        ValueError: bad input (unknown id, bad kwargs, seeds out of range, existing dataset,
+            another writer, staging folder of a different run or without a manifest), before
+            any episode runs.
         RuntimeError: no episode could be kept, or a worker failed.
     """
     import gymnasium as gym
 
     import gcm_env  # noqa: F401 - registers the ids
-    from baselines.data.demos_worker import record_task
     from baselines.data.parallel import TaskError, TaskTimeout, run_tasks
 
     t0 = time.perf_counter()
+    check_seeds(seed, episodes)
+    seed, episodes = int(seed), int(episodes)
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
     check_dataset_id(dataset_id)
@@ -306,54 +288,80 @@ def make_demos(
     if final.exists():
         raise ValueError(f"dataset {dataset_id!r} already exists in {root} (remove {final})")
     manifest = _manifest(env_id, env_kwargs, seed, episodes, expert, keep_failures)
-    staging = _staging_dir(root, dataset_id, manifest)
+    staging = root / _STAGING / dataset_id
+    notes: list[str] = []
 
-    done: dict[int, EpisodeRecord] = {}
-    for k in range(episodes):
-        f = staging / f"episode_{k:06d}.npz"
-        if f.exists():
-            done[k] = EpisodeRecord.load(f)
-    resumed = len(done)
-    todo = [k for k in range(episodes) if k not in done]
-    reference = None
-    if expert.reference == "shared" and todo:  # plan it once here, not once per worker
-        env = gym.make(env_id, **env_kwargs)
-        env.reset(seed=int(seed))
-        reference = ExpertPolicy(expert).shared_reference(env)
-        env.close()
-    tasks = [(env_id, env_kwargs, seed + k, expert, reference) for k in todo]
-    interrupted = False
-    try:
-        for i, result in run_tasks(record_task, tasks, workers=workers, ray=ray):
-            k = todo[i]
-            if isinstance(result, TaskError | TaskTimeout):
-                raise RuntimeError(f"episode {k} (seed {seed + k}) failed in its worker: {result}")
-            result.save(staging / f"episode_{k:06d}.npz")
-            done[k] = result
-            if on_episode is not None:
-                on_episode(result, len(done), episodes)
-    except KeyboardInterrupt:
-        interrupted = True
-    if interrupted:
-        return DemoSummary(
-            dataset_id, None, len(done), 0, _successes(done), resumed, _elapsed(t0), True
-        )
+    def note(text: str) -> None:
+        notes.append(text)
+        if on_note is not None:
+            on_note(text)
 
-    records = [done[k] for k in range(episodes)]
-    kept = [r for r in records if keep_failures or r.clean]
-    if not kept:
-        raise RuntimeError(
-            f"none of the {episodes} episodes was successful and violation-free "
-            f"(causes: {_causes(records)}); use --keep-failures to keep them anyway"
-        )
-    env = gym.make(env_id, **env_kwargs)
-    _write_dataset(root, dataset_id, kept, env, manifest, records)
-    env.close()
-    shutil.rmtree(staging, ignore_errors=True)
-    _remove_empty_folders(staging.parent, root / _STAGING)
-    return DemoSummary(
-        dataset_id, final, episodes, len(kept), _successes(done), resumed, _elapsed(t0)
-    )
+    with _writer_lock(staging, dataset_id, root):
+        if final.exists():  # written by a run that ended while this one started
+            raise ValueError(f"dataset {dataset_id!r} already exists in {root} (remove {final})")
+        _adopt_manifest(staging, dataset_id, manifest)
+        _clear_leftovers(staging)
+        identity = _digest(json.loads(json.dumps(manifest, default=str)))
+        done = _resume(staging, identity, seed, episodes, note)
+        resumed = len(done)
+        todo = [k for k in range(episodes) if k not in done]
+
+        def summary(path: Path | None, kept: int, stop: KeyboardInterrupt | None = None):
+            sig = 0 if stop is None else signal_of(stop)
+            return DemoSummary(dataset_id, path, len(done), kept, _successes(done), resumed,
+                               _elapsed(t0), stop is not None, sig, notes)  # fmt: skip
+
+        try:
+            reference = None
+            if expert.reference == "shared" and todo:  # plan it once here, not once per worker
+                env = gym.make(env_id, **env_kwargs)
+                env.reset(seed=int(seed))
+                reference = ExpertPolicy(expert).shared_reference(env)
+                env.close()
+            tasks = [(env_id, env_kwargs, seed + k, expert, reference) for k in todo]
+            results = run_tasks(record_task, tasks, workers=workers, ray=ray, initializer=warm_up)
+            for i, result in results:
+                k = todo[i]
+                if isinstance(result, TaskError | TaskTimeout):
+                    raise RuntimeError(
+                        f"episode {k} (seed {seed + k}) failed in its worker: {result}"
+                    )
+                done[k] = result  # counted before a signal held by the save can stop the run
+                result.save(_episode_file(staging, k), {"seed": seed + k, "run": identity})
+                if on_episode is not None:
+                    on_episode(result, len(done), episodes)
+        except KeyboardInterrupt as stop:
+            return summary(None, 0, stop)
+
+        records = [done[k] for k in range(episodes)]
+        kept = [r for r in records if keep_failures or r.clean]
+        if not kept:
+            raise RuntimeError(
+                f"none of the {episodes} episodes was successful and violation-free "
+                f"(causes: {_causes(records)}); use --keep-failures to keep them anyway"
+            )
+        try:
+            env = gym.make(env_id, **env_kwargs)
+            _write_dataset(root, dataset_id, kept, env, manifest, records, staging)
+            env.close()
+        except KeyboardInterrupt as stop:  # nothing is half-written: the build folder is gone
+            if not final.exists():
+                return summary(None, 0, stop)
+        for p in staging.iterdir():  # the dataset is in place: the staged run is done
+            if p.name != _LOCK:
+                _discard(p)
+    return summary(final, len(kept))
+
+
+def _episode_file(staging: Path, k: int) -> Path:
+    return staging / f"episode_{k:06d}.npz"
+
+
+def _discard(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
 
 
 def _elapsed(t0: float) -> float:
@@ -380,22 +388,102 @@ def _gcm_ids() -> str:
     return ", ".join(ENV_IDS)
 
 
-def _staging_dir(root: Path, dataset_id: str, manifest: dict) -> Path:
-    """The staging folder of this run; a folder left by a different run is an error."""
-    staging = root / _STAGING / dataset_id
-    mfile = staging / "manifest.json"
-    if mfile.exists():
-        old = json.loads(mfile.read_text())
-        if old != json.loads(json.dumps(manifest)):
-            diff = sorted(k for k in manifest if old.get(k) != json.loads(json.dumps(manifest[k])))
-            raise ValueError(
-                f"{staging} holds an interrupted run of {dataset_id!r} with other settings "
-                f"({', '.join(diff)}); run the same command to resume it, or remove the folder"
-            )
-        return staging
+@contextmanager
+def _writer_lock(staging: Path, dataset_id: str, root: Path) -> Iterator[None]:
+    """Hold the writer lock of ``ROOT/ID`` (``ValueError`` naming the holder's pid if taken).
+
+    On the way out a staging folder left holding nothing but the lock is removed, with its
+    empty parents.
+    """
+    import fcntl
+
     staging.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(mfile, json.dumps(manifest, indent=1, default=str))
-    return staging
+    lock = staging / _LOCK
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            raise ValueError(
+                f"dataset {dataset_id} under {root} is being written by another gcm demos "
+                f"(pid {pid})"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        try:
+            yield
+        finally:
+            if [p.name for p in staging.iterdir()] == [_LOCK]:
+                lock.unlink()  # still held: a writer that opened it first is refused
+                _remove_empty_folders(staging, root / _STAGING)
+    finally:
+        os.close(fd)
+
+
+def _adopt_manifest(staging: Path, dataset_id: str, manifest: dict) -> None:
+    """Resume the run of ``staging`` if it is this one; start it if the folder is empty."""
+    mfile = staging / _MANIFEST
+    want = json.loads(json.dumps(manifest, default=str))
+    if not (mfile.exists() or mfile.is_symlink()):
+        others = sorted(p.name for p in staging.iterdir() if p.name != _LOCK)
+        if others:
+            raise ValueError(
+                f"{staging} holds {others[0]} ({len(others)} entries) but no {_MANIFEST}: "
+                "nothing in it can be shown to be this run's; remove the folder"
+            )
+        atomic_write_text(mfile, json.dumps(manifest, indent=1, default=str))
+        return
+    try:
+        if mfile.is_symlink() or not mfile.is_file():
+            raise ValueError
+        old = json.loads(mfile.read_text(encoding="utf-8"))
+        if not isinstance(old, dict):
+            raise ValueError
+    except (OSError, ValueError):
+        raise ValueError(
+            f"{mfile}: not a gcm demos manifest (damaged); remove {staging} to start afresh"
+        ) from None
+    if old == want:
+        return
+    diff = sorted(k for k in set(want) | set(old) if old.get(k) != want.get(k))
+    if {"code_digest", "gcm_env_version"} & set(diff):
+        raise ValueError(
+            f"{staging} holds an interrupted run of {dataset_id!r} made by other code "
+            f"(code {old.get('code_digest')}, gcm-env {old.get('gcm_env_version')}; this is "
+            f"{want['code_digest']}, {want['gcm_env_version']}): it cannot be resumed; "
+            "remove the folder"
+        )
+    raise ValueError(
+        f"{staging} holds an interrupted run of {dataset_id!r} with other settings "
+        f"({', '.join(diff)}); run the same command to resume it, or remove the folder"
+    )
+
+
+def _clear_leftovers(staging: Path) -> None:
+    """Remove what a killed run of this dataset left half-made: build folders, temporary files
+    (under the lock, so never a live writer's)."""
+    for p in staging.iterdir():
+        if p.name.startswith((".build-", ".episode_", f".{Path(_MANIFEST).stem}.")):
+            _discard(p)
+
+
+def _resume(staging: Path, identity: str, seed: int, episodes: int, note) -> dict:
+    """The staged episodes of this run; any other staged episode file is removed, with a note."""
+    done: dict[int, EpisodeRecord] = {}
+    for k in range(episodes):
+        f = _episode_file(staging, k)
+        if not (f.exists() or f.is_symlink()):
+            continue
+        try:
+            rec = EpisodeRecord.load(f, identity={"seed": seed + k, "run": identity})
+            if rec.seed != seed + k:
+                raise ValueError(f"damaged (seed {rec.seed})")
+            done[k] = rec
+        except ValueError as e:
+            note(f"{f}: {e}; recomputing episode {k} (seed {seed + k})")
+            _discard(f)
+    return done
 
 
 def _remove_empty_folders(path: Path, top: Path) -> None:
@@ -409,8 +497,12 @@ def _remove_empty_folders(path: Path, top: Path) -> None:
             return
 
 
-def _write_dataset(root: Path, dataset_id: str, kept, env, manifest: dict, records) -> None:
-    """Build the Minari dataset under a temporary root beside ``root`` and rename it in place."""
+def _write_dataset(
+    root: Path, dataset_id: str, kept, env, manifest: dict, records, build_in: Path
+) -> None:
+    """Build the Minari dataset under a temporary root in ``build_in`` (the run's staging
+    folder, on the same file system) and rename it in place: an interrupted build leaves no
+    part of the dataset, and a killed one only a ``.build-*`` folder the next run removes."""
     import minari
     from minari.data_collector import EpisodeBuffer
 
@@ -428,7 +520,7 @@ def _write_dataset(root: Path, dataset_id: str, kept, env, manifest: dict, recor
         )
         for i, r in enumerate(kept)
     ]
-    build_root = Path(tempfile.mkdtemp(prefix=".build-", dir=root / _STAGING))
+    build_root = Path(tempfile.mkdtemp(prefix=".build-", dir=build_in))
     previous = os.environ.get("MINARI_DATASETS_PATH")
     os.environ["MINARI_DATASETS_PATH"] = str(build_root)
     try:
@@ -477,7 +569,8 @@ def _write_dataset(root: Path, dataset_id: str, kept, env, manifest: dict, recor
         if "/" in dataset_id and ns_meta.exists():
             target = final.parent / "namespace_metadata.json"
             if not target.exists():
-                shutil.copyfile(ns_meta, target)
+                with atomic_output(target) as tmp:
+                    shutil.copyfile(ns_meta, tmp)
         os.rename(built, final)
     finally:
         if previous is None:

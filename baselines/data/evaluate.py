@@ -9,7 +9,9 @@ of :mod:`baselines.policies.controllers`) or from the path of a policy saved by 
 :func:`evaluate` runs one episode per seed, each reset with that seed, and returns the rows and
 the summary of the ``gcm evaluate`` contract (``shared/spec/interfaces.md``). ``compute_s`` is
 the policy's own compute in the episode: ``reset`` (planning, for the expert) plus every
-``act``, not the simulation.
+``act``, not the simulation. ``evaluate(..., shield=True)`` wraps the policy in
+:class:`baselines.policies.shield.Shield`: rows gain ``shield_interventions`` (steps whose
+action the filter replaced) and the summary ``shield_rate`` (those steps over all steps).
 
 Seeds: :data:`EVAL_SEEDS` (held out) and :data:`VALIDATION_SEEDS` (the training scripts'
 end-of-training check) lie above :data:`TRAIN_SEED_LIMIT`; every training env, demonstration
@@ -19,7 +21,6 @@ episode.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -30,6 +31,8 @@ import gymnasium as gym
 import numpy as np
 
 import gcm_env  # noqa: F401  (registers the gcm_env/ ids)
+from gcm_env.stats import wilson_interval
+from gcm_env.task import is_violation
 
 __all__ = [
     "EVAL_SEEDS",
@@ -51,9 +54,6 @@ TRAIN_SEED_LIMIT = 1_000_000
 EVAL_SEEDS: range = range(2_000_000, 2_000_100)
 #: Seeds of the evaluation at the end of each training run (never the held-out ones).
 VALIDATION_SEEDS: range = range(1_500_000, 1_500_020)
-
-#: Termination causes that are not violations ("" is the time limit).
-_NOT_VIOLATIONS = ("success", "")
 
 
 class Policy(Protocol):
@@ -83,8 +83,9 @@ class SavedPolicy:
     Its ``meta`` holds ``view``: ``"central"`` (the network maps the env's flat observation
     (obs_dim,) to the flat action) or ``"per_robot"`` (parameters shared across robots: the
     network maps each robot's own observation (N, agent_obs_dim) to its action
-    (N, action_dim), for any N), plus ``method``, ``env_id`` and ``command`` (how it was
-    trained).
+    (N, action_dim), for any N) or ``"graph"`` (the same input, read as the communication graph
+    by :class:`~baselines.policies.graph_net.GraphPolicy`), plus ``method``, ``env_id`` and
+    ``command`` (how it was trained).
 
     Args:
         path: ``policy.pt`` or a folder holding it.
@@ -102,8 +103,10 @@ class SavedPolicy:
             raise ValueError(f"{path}: no saved policy (expected a policy.pt written by train/)")
         self.net, self.meta = load_policy_file(p)
         self.view = self.meta.get("view")
-        if self.view not in ("central", "per_robot"):
-            raise ValueError(f"{p}: meta view must be central or per_robot, got {self.view!r}")
+        if self.view not in ("central", "per_robot", "graph"):
+            raise ValueError(
+                f"{p}: meta view must be central, per_robot or graph, got {self.view!r}"
+            )
         self.path = p
         self.name = self.meta.get("method", p.parent.name)
         self._torch = torch
@@ -124,12 +127,12 @@ class SavedPolicy:
             hint = f"; it was trained with env kwargs {trained}" if trained else ""
             raise ValueError(
                 f"{self.path}: the network reads {want} observation features but this env gives "
-                f"{got} ({task.n_rays} rays per robot, TaskConfig.rays={task.config.rays!r})"
+                f"{got} ({task.n_rays} rays per robot, world_config rays={sim.world_config.rays!r})"
                 f"{hint}"
             )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        if self.view == "per_robot":
+        if self.view != "central":  # per_robot and graph read every robot's own observation
             sim = self._sim
             obs = sim.task.observe_agents(sim.state)
         x = self._torch.as_tensor(np.asarray(obs, dtype=np.float32))
@@ -168,8 +171,11 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
     Row keys: ``seed``, ``success``, ``cause`` (``""``: time limit), ``steps``, ``return``,
     ``min_lambda2`` and ``mean_lambda2`` (over the reset state and every step),
     ``low_lambda2_steps`` (steps with ``lambda2 < lambda2_min``), ``compute_s`` (policy
-    compute, s), ``time_to_goal_s`` (simulated s, None without success).
+    compute, s), ``time_to_goal_s`` (simulated s, None without success); with a
+    :class:`~baselines.policies.shield.Shield`, ``shield_interventions``.
     """
+    from baselines.policies.shield import Shield
+
     obs, info = env.reset(seed=int(seed))
     sim = env.unwrapped.sim
     lambda2_min = float(sim.scenario.gcm.lambda2_min)
@@ -190,7 +196,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
         done = terminated or truncated
     lam = np.asarray(lambdas)
     success = bool(info.get("is_success", False))
-    return {
+    row = {
         "seed": int(seed),
         "success": success,
         "cause": str(info.get("termination_cause", "")),
@@ -202,16 +208,9 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
         "compute_s": compute,
         "time_to_goal_s": steps * dt if success else None,
     }
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate (stays inside [0, 1] for 0 or n successes)."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    if isinstance(policy, Shield):
+        row["shield_interventions"] = int(policy.interventions)
+    return row
 
 
 def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -221,10 +220,10 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         raise ValueError("no episodes to summarise")
     wins = sum(bool(r["success"]) for r in rows)
     causes = Counter(r["cause"] or "time_limit" for r in rows)
-    violations = {c: k for c, k in causes.items() if c not in ("success", "time_limit")}
+    violations = Counter(r["cause"] for r in rows if is_violation(r["cause"]))
     goal_times = [r["time_to_goal_s"] for r in rows if r["time_to_goal_s"] is not None]
     lo, hi = wilson_interval(wins, n)
-    return {
+    summary = {
         "episodes": n,
         "success_rate": wins / n,
         "success_ci95": [lo, hi],
@@ -241,6 +240,20 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         # the median leaves out the one-off compilation of the first episode (numba, torch)
         "compute_s_median": float(np.median([r["compute_s"] for r in rows])),
     }
+    if all("shield_interventions" in r for r in rows):
+        steps = sum(int(r["steps"]) for r in rows)
+        replaced = sum(int(r["shield_interventions"]) for r in rows)
+        summary["shield_rate"] = replaced / steps if steps else 0.0
+    return summary
+
+
+def _policy_name(spec: str | Policy, policy: Policy) -> str:
+    """The name of the result: the spec as given, ``+ shield`` when shielded."""
+    from baselines.policies.shield import Shield
+
+    if isinstance(spec, str):
+        return spec + (" + shield" if isinstance(policy, Shield) else "")
+    return getattr(policy, "name", type(policy).__name__)
 
 
 def evaluate(
@@ -250,8 +263,10 @@ def evaluate(
     env_kwargs: Mapping[str, Any] | None = None,
     *,
     on_episode: Callable[[dict[str, Any]], None] | None = None,
+    shield: bool = False,
 ) -> dict[str, Any]:
-    """Run ``policy`` for one episode per seed on ``gymnasium.make(env_id, **env_kwargs)``.
+    """Run ``policy`` for one episode per seed on ``gymnasium.make(env_id, **env_kwargs)``
+    (behind the :class:`~baselines.policies.shield.Shield` when ``shield``).
 
     Returns:
         ``{"policy", "env_id", "env_kwargs", "episodes": [row, ...], "summary": {...}}`` with
@@ -261,6 +276,10 @@ def evaluate(
     if not seeds:
         raise ValueError("no seeds to evaluate")
     pol = make_policy(policy)
+    if shield:
+        from baselines.policies.shield import Shield
+
+        pol = Shield(pol)
     try:
         env = gym.make(env_id, **dict(env_kwargs or {}))
     except (gym.error.Error, TypeError) as e:
@@ -274,7 +293,7 @@ def evaluate(
     finally:
         env.close()
     return {
-        "policy": policy if isinstance(policy, str) else getattr(pol, "name", type(pol).__name__),
+        "policy": _policy_name(policy, pol),
         "env_id": env_id,
         "env_kwargs": dict(env_kwargs or {}),
         "episodes": rows,

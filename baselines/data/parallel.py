@@ -12,10 +12,13 @@ task's index::
 
 ``fn`` must be a picklable top-level function of one argument (a task). Local processes are
 started with the ``forkserver`` context where the platform has it (``spawn`` elsewhere): no
-fork of a parent that holds threads or a Ray connection. Ctrl-C (KeyboardInterrupt in the
-caller) or closing the iterator early kills every running task and leaves no process behind;
-a worker whose parent is killed outright (``kill``: no clean-up runs) ends itself as soon as
-the parent's sentinel pipe closes.
+fork of a parent that holds threads or a Ray connection. ``initializer`` (a top-level function
+of no argument, e.g. a warm-up that loads compiled kernels) runs once per process before its
+first task: locally in the fork server, so that every task's process starts warm (in the task's
+own process when the server was already running, or with ``spawn``), and once per Ray worker.
+Ctrl-C (KeyboardInterrupt in the caller) or closing the iterator early kills every running
+task and leaves no process behind; a worker whose parent is killed outright (``kill``: no
+clean-up runs) ends itself as soon as the parent's sentinel pipe closes.
 """
 
 from __future__ import annotations
@@ -34,6 +37,9 @@ from typing import Any
 __all__ = ["TaskError", "TaskTimeout", "restart_clock", "run_tasks"]
 
 _CONN: Any = None  # in a local worker process: the pipe to the parent
+_INITIALIZED: set[str] = set()  # the initializers this process has run (forked children inherit)
+#: Read by the fork server when it starts (``baselines.data.forkserver_init``): initializer names.
+INIT_ENV = "GCM_RUN_TASKS_INIT"
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,47 @@ def _guarded(fn: Callable[[Any], Any], task: Any) -> Any:
         return _error_of(exc)
 
 
+def _name(fn: Callable[..., Any]) -> str:
+    return f"{fn.__module__}:{fn.__qualname__}"
+
+
+def ensure_initialized(initializer: Callable[[], Any] | None) -> bool:
+    """Run ``initializer`` unless this process already did; True when it ran now."""
+    if initializer is None or _name(initializer) in _INITIALIZED:
+        return False
+    initializer()
+    _INITIALIZED.add(_name(initializer))
+    return True
+
+
+def initialize_from_env() -> None:
+    """In the fork server: run the initializers named in :data:`INIT_ENV`.
+
+    A failure is left for the task's own process to report (it runs the initializer again): an
+    exception here would take the fork server, and every later task, down with it.
+    """
+    import importlib
+
+    for name in filter(None, os.environ.get(INIT_ENV, "").split(",")):
+        module, _, qualname = name.partition(":")
+        try:
+            fn: Any = importlib.import_module(module)
+            for part in qualname.split("."):
+                fn = getattr(fn, part)
+            ensure_initialized(fn)
+        except Exception:  # noqa: BLE001, S112 - see the docstring
+            continue
+
+
+def _guarded_init(initializer: Callable[[], Any] | None, fn: Callable[[Any], Any], task: Any):
+    """:func:`_guarded` after the process's initializer (Ray workers)."""
+    try:
+        ensure_initialized(initializer)
+    except Exception as exc:  # noqa: BLE001 - the task's error, as any other
+        return _error_of(exc)
+    return _guarded(fn, task)
+
+
 def restart_clock() -> None:
     """Called inside a task: its ``timeout_s`` counts again from now.
 
@@ -97,7 +144,7 @@ def _exit_with_parent(sentinel: Any, exit_: Callable[[int], Any] = os._exit) -> 
     exit_(1)
 
 
-def _child(fn: Callable[[Any], Any], task: Any, conn: Any) -> None:
+def _child(fn: Callable[[Any], Any], task: Any, conn: Any, initializer: Any = None) -> None:
     global _CONN
     # The parent owns Ctrl-C: it kills the children, so they must not die half-way on their own.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -105,7 +152,12 @@ def _child(fn: Callable[[Any], Any], task: Any, conn: Any) -> None:
     if parent is not None and parent.sentinel is not None:
         threading.Thread(target=_exit_with_parent, args=(parent.sentinel,), daemon=True).start()
     _CONN = conn
-    result = _guarded(fn, task)
+    try:
+        if ensure_initialized(initializer):
+            restart_clock()  # the warm-up is set-up: the task's budget starts after it
+        result = _guarded(fn, task)
+    except Exception as exc:  # noqa: BLE001 - a failed initializer is the task's error
+        result = _error_of(exc)
     try:
         conn.send(("result", result))
     except Exception as exc:  # noqa: BLE001 - an unpicklable result is the task's error
@@ -119,19 +171,48 @@ def _context() -> mp.context.BaseContext:
 
 
 def _kill(proc: mp.process.BaseProcess) -> None:
+    # A task that made itself a process group (gcm bench's runs) goes with whatever it started:
+    # an orphan would hold the caller's pipes open. ESRCH: no such group, nothing to do.
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (OSError, TypeError):
+        pass
     if proc.is_alive():
         proc.kill()
     proc.join()
 
 
+def _start_forkserver(ctx: Any, fn: Callable[[Any], Any], initializer: Any) -> None:
+    """Children fork from a server that already imported fn's module (numpy, numba, ...) and ran
+    the initializer; both are ignored when the server is already running."""
+    preload = [m for m in (fn.__module__,) if m != "__main__"]
+    if initializer is None or initializer.__module__ == "__main__":
+        ctx.set_forkserver_preload(preload)
+        return
+    ctx.set_forkserver_preload([*preload, "baselines.data.forkserver_init"])
+    from multiprocessing import forkserver
+
+    previous = os.environ.get(INIT_ENV)
+    os.environ[INIT_ENV] = _name(initializer)  # the server inherits the environment at start
+    try:
+        forkserver.ensure_running()
+    finally:
+        if previous is None:
+            os.environ.pop(INIT_ENV, None)
+        else:
+            os.environ[INIT_ENV] = previous
+
+
 def _run_local(
-    fn: Callable[[Any], Any], tasks: Sequence, workers: int, timeout_s: float | None
+    fn: Callable[[Any], Any],
+    tasks: Sequence,
+    workers: int,
+    timeout_s: float | None,
+    initializer: Callable[[], Any] | None = None,
 ) -> Iterator[tuple[int, Any]]:
     ctx = _context()
-    if ctx.get_start_method() == "forkserver" and fn.__module__ != "__main__":
-        # Children fork from a server that already imported fn's module (numpy, numba, ...);
-        # ignored when the server is already running.
-        ctx.set_forkserver_preload([fn.__module__])
+    if ctx.get_start_method() == "forkserver":
+        _start_forkserver(ctx, fn, initializer)
     pending = list(range(len(tasks)))[::-1]  # pop() takes the lowest index first
     running: dict[Any, tuple[int, mp.process.BaseProcess, float]] = {}  # conn -> (i, proc, t0)
     try:
@@ -139,7 +220,8 @@ def _run_local(
             while pending and len(running) < workers:
                 i = pending.pop()
                 recv, send = ctx.Pipe(duplex=False)
-                proc = ctx.Process(target=_child, args=(fn, tasks[i], send), daemon=True)
+                args = (fn, tasks[i], send, initializer)
+                proc = ctx.Process(target=_child, args=args, daemon=True)
                 proc.start()
                 send.close()  # the child holds the only writer: EOF when it dies
                 running[recv] = (i, proc, time.monotonic())
@@ -183,6 +265,7 @@ def _run_ray(
     workers: int | None,
     timeout_s: float | None,
     address: str | None,
+    initializer: Callable[[], Any] | None = None,
 ) -> Iterator[tuple[int, Any]]:
     try:
         import ray
@@ -197,7 +280,7 @@ def _run_ray(
             kwargs["runtime_env"] = {"env_vars": env}
         ray.init(address=address, include_dashboard=False, log_to_driver=False, **kwargs)
         started = True
-    remote = ray.remote(max_retries=0)(_guarded)
+    remote = ray.remote(max_retries=0)(_guarded_init)
     if workers is None:
         workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
     pending = list(range(len(tasks)))[::-1]
@@ -206,7 +289,7 @@ def _run_ray(
         while pending or running:
             while pending and len(running) < workers:
                 i = pending.pop()
-                running[remote.remote(fn, tasks[i])] = (i, time.monotonic())
+                running[remote.remote(initializer, fn, tasks[i])] = (i, time.monotonic())
             wait_s = None
             if timeout_s is not None:
                 first_deadline = min(t0 for _, t0 in running.values()) + timeout_s
@@ -240,6 +323,7 @@ def run_tasks(
     workers: int | None = None,
     ray: str | bool | None = None,
     timeout_s: float | None = None,
+    initializer: Callable[[], Any] | None = None,
 ) -> Iterator[tuple[int, Any]]:
     """Run ``fn(task)`` for every task in parallel; yield ``(task_index, result)`` as they end.
 
@@ -252,6 +336,10 @@ def run_tasks(
             already initialised Ray is used as it is); ``"ADDRESS"``:
             ``ray.init(address=ADDRESS)``.
         timeout_s: wall-clock seconds a task may run before it is killed; ``None``: no limit.
+            Locally it counts again once an initializer that ran in the task's process is done.
+        initializer: a picklable top-level function of no argument, run once per process before
+            its first task (see the module's docstring); its failure is that task's
+            :class:`TaskError`.
 
     Yields:
         ``(index into tasks, result)``; the result is ``fn``'s return value, a
@@ -265,6 +353,6 @@ def run_tasks(
     if timeout_s is not None and not timeout_s > 0:
         raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
     if ray is None or ray is False:
-        return _run_local(fn, tasks, workers or os.cpu_count() or 1, timeout_s)
+        return _run_local(fn, tasks, workers or os.cpu_count() or 1, timeout_s, initializer)
     address = None if ray is True or ray == "" else str(ray)
-    return _run_ray(fn, tasks, workers, timeout_s, address)
+    return _run_ray(fn, tasks, workers, timeout_s, address, initializer)

@@ -1,7 +1,7 @@
 """AT-RRT: the anytime T-RRT with useful cycles, the paper's optimal reference.
 
 Devaurs, Siméon, Cortés, "Optimal path planning in complex cost spaces with sampling-based
-algorithms", IEEE T-ASE 2016 (AT-RRT), gcm-model.md section 5; useful cycles after
+algorithms", IEEE T-ASE 2016 (AT-RRT), docs/gcm-model.md section 5; useful cycles after
 Nieuwenhuisen and Overmars, "Useful cycles in probabilistic roadmap graphs", ICRA 2004.
 
 1. Run T-RRT (:class:`baselines.planning.trrt.TRRT`) until the first solution.

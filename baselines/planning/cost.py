@@ -1,6 +1,6 @@
 """The planning objective: the GCM configuration cost and the costs of motions and paths.
 
-* State cost ``c(q) = c(lambda2(q))`` (gcm-model.md section 3, the paper's eq. 3).
+* State cost ``c(q) = c(lambda2(q))`` (docs/gcm-model.md section 3, the paper's eq. 3).
 * Edge (motion) cost, used by AT-RRT's graph search. **Choice** (the paper does not say which
   cost AT-RRT minimised): ``"integral"`` (default), the trapezoidal integral of ``c`` over the
   arc length in the space of all robot positions, ``sum_k (c_k + c_{k+1}) / 2 * |P_{k+1} - P_k|``
@@ -27,7 +27,7 @@ EDGE_COSTS = ("integral", "work")
 
 @dataclass(frozen=True)
 class PathCost:
-    """Cost figures of one path (gcm-model.md section 3).
+    """Cost figures of one path (docs/gcm-model.md section 3).
 
     Attributes:
         mean: average cost over the arc-length samples (the paper's "average cost").
@@ -112,6 +112,10 @@ class GCMObjective:
         self.work_epsilon = float(work_epsilon)
         self.min_samples = int(min_samples)
         self.sample_spacing = float(sample_spacing)
+        # path -> PathCost of the latest few paths: the pipeline asks for the same path's cost
+        # several times (before and after shortcut rounds that changed nothing, in its stats),
+        # and for a large fleet one path cost is thousands of eigenvalue problems
+        self._recent: dict[tuple[int, tuple, bytes], PathCost] = {}
 
     def cost(self, q: np.ndarray) -> np.ndarray:
         """State cost ``c(lambda2(q))`` of configurations ``(..., N, 4)``: ``(...)``."""
@@ -137,17 +141,24 @@ class GCMObjective:
         return max(self.min_samples, math.ceil(length / self.sample_spacing) + 1)
 
     def path_cost(self, path: np.ndarray, n_samples: int | None = None) -> PathCost:
-        """Average, maximum cost and mechanical work of a path (M, N, 4) (gcm-model.md 3)."""
+        """Average, maximum cost and mechanical work of a path (M, N, 4) (docs/gcm-model.md 3)."""
         path = self.space.check_shape(path, "path")
         n = self.n_samples_for(path) if n_samples is None else int(n_samples)
         if n < 2:
             raise ValueError(f"n_samples must be >= 2, got {n}")
+        key = (n, path.shape, np.ascontiguousarray(path, dtype=float).tobytes())
+        if key in self._recent:
+            return self._recent[key]
         samples = resample_by_arc_length(self.space, path, n)
         c = self.cost(samples)
-        return PathCost(
+        out = PathCost(
             mean=float(np.mean(c)),
             max=float(np.max(c)),
             work=float(np.sum(np.maximum(0.0, np.diff(c)))),
             length=self.space.path_length(path),
             n_samples=n,
         )
+        self._recent[key] = out
+        if len(self._recent) > 4:
+            del self._recent[next(iter(self._recent))]
+        return out

@@ -3,7 +3,7 @@
 Solana, Furci, Cortés, Franchi, "Multi-Robot Path Planning with Maintenance of Generalized
 Connectivity", MRS 2017, section VI, which adapts Jónsson, Mills, Jacobsen 1998 ("Nudged elastic
 band method for finding minimum energy paths of transitions"). The project's reading is
-``gcm-model.md`` section 6.
+``docs/gcm-model.md`` section 6.
 
 For robot ``i`` at interior waypoint ``k`` with positions ``p_c`` (at ``k``), ``p_p`` (at
 ``k - 1``) and ``p_n`` (at ``k + 1``), ``tau = (p_n - p_p) / |p_n - p_p|``:
@@ -33,19 +33,22 @@ the literal method):
 
 * **Local-path acceptance** (``accept="local_path"``, default): a move is also refused when the
   cost integral ``sum c ds`` over the two local paths that join the moved waypoint to its
-  neighbours would grow (computed from the same configurations the validity check evaluates, so
-  it costs no extra model call). With the paper's rule alone (``accept="waypoint"``) every
-  waypoint drifts to a low-cost formation by fixed ``delta_bar`` jumps while the local paths
-  between waypoints zig-zag: on ``academic`` the robots' paths grew 2.3-fold and turned by 80
-  degrees per waypoint, although the average cost fell as much. The integral condition keeps
-  the length about unchanged at the same cost cut.
+  neighbours would grow (the objective's ``motion_cost`` on the same configurations the
+  validity check evaluates, so it costs no extra model call). With the paper's rule alone
+  (``accept="waypoint"``) every waypoint drifts to a low-cost formation by fixed ``delta_bar``
+  jumps while the local paths between waypoints zig-zag, and the robots' paths grow longer;
+  the integral condition keeps the raw path's length (figures: docs/results.md, Table II,
+  "Default NEB vs paper-literal").
 * **Shrinking F1 search length** (``step_shrink=0.5``, default): after a null or refused move of
   robot ``i`` at waypoint ``k`` its search length is halved (down to ``min_step``), so later
   sweeps refine instead of repeating the same failed ``delta_bar`` jumps (the paper's fixed
   length is ``step_shrink=1``).
 * A move is also refused (``F = 0``) when the moved waypoint or a local path to either neighbour
-  would be invalid at the checking resolution (``gcm-model.md`` section 6); candidates that are
-  invalid as configurations (e.g. out of bounds) count as infinitely costly.
+  would be invalid at the checking resolution (``docs/gcm-model.md`` section 6); candidates that
+  are invalid as configurations (e.g. out of bounds) count as infinitely costly. Validity, the
+  resolution and the bounds (the planner's margin included) are those of the planner's
+  :class:`~baselines.planning.validity.ValidityChecker` the smoother is given, so it accepts
+  exactly what the planner accepts.
 * One iteration is one sweep over all robots (in an order drawn from the ``rng``) and, for each,
   all interior waypoints in path order; each move is applied before the next one is computed.
 * The raw path is first resampled so that no robot moves more than ``resample_step`` (default
@@ -53,6 +56,10 @@ the literal method):
 * When ``|p_n - p_p|`` is zero (the robot does not move there), ``tau`` is taken as the vertical
   axis, so F1 searches the horizontal plane.
 * Yaw is never changed by the smoother.
+* On a planar space (the checker's ``space.fixed_height``, ground robots) the forces lose their
+  vertical component and the F1 search plane perpendicular to ``tau`` becomes the horizontal
+  line perpendicular to it: the candidates are the two horizontal normals (an extension of the
+  paper, which is 3D).
 """
 
 from __future__ import annotations
@@ -62,15 +69,15 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
+from baselines.planning.cost import GCMObjective
+from baselines.planning.shortcut import path_segment_costs
 from baselines.planning.space import segment_configs, wrap_angle
 from baselines.planning.validity import ValidityChecker
 
 __all__ = [
-    "CostModel",
     "NEBParams",
     "NEBResult",
     "NEBSmoother",
@@ -78,24 +85,10 @@ __all__ = [
     "k_is",
     "neb_forces",
     "resample_path",
-    "segment_configs",
-    "path_segments_valid",
 ]
 
 
 ACCEPT_RULES = ("waypoint", "local_path")
-
-
-class CostModel(Protocol):
-    """What the smoother needs from a cost model (``gcm_env.connectivity.GCMModel`` fits)."""
-
-    def cost(self, q: np.ndarray) -> np.ndarray:
-        """Cost of configurations ``q`` of shape ``(B, N, 4)``; returns ``(B,)``."""
-        ...
-
-    def is_valid(self, q: np.ndarray) -> np.ndarray:
-        """Validity of configurations ``q`` of shape ``(B, N, 4)``; returns ``(B,)`` bool."""
-        ...
 
 
 @dataclass(frozen=True)
@@ -115,7 +108,6 @@ class NEBParams:
         n_max: maximum number of F2/F3 reductions in Algorithm 1, >= 1.
         resample_step: resample the input so that no robot moves more than this between
             consecutive waypoints, m; ``None`` means ``delta_bar``; ``0`` disables resampling.
-        resolution: checking resolution of local paths, m of motion of any robot.
         accept: ``"local_path"`` (default: a move is kept when the moved waypoint's cost does
             not grow, its local paths stay valid and the cost integral over the two adjacent
             local paths does not grow) or ``"waypoint"`` (the paper's rule, without the
@@ -124,10 +116,9 @@ class NEBParams:
             after each move of it that is null or refused (default 0.5; 1 is the paper's fixed
             ``delta_bar``).
         min_step: smallest F1 search length, m.
-        planar: robots stay on their horizontal plane (ground robots, a scenario's ``planar``
-            block): the forces lose their vertical component and the F1 search plane
-            perpendicular to ``tau`` becomes the horizontal line perpendicular to it, so the
-            candidates are the two horizontal normals (an extension of the paper, which is 3D).
+
+    The checking resolution, the bounds and whether the robots stay on a plane are no
+    parameters: the smoother reads them from the checker it is given.
     """
 
     K1: float = 1.0
@@ -137,11 +128,9 @@ class NEBParams:
     delta_bar: float = 0.5
     n_max: int = 3
     resample_step: float | None = None
-    resolution: float = 0.05
     accept: str = "local_path"
     step_shrink: float = 0.5
     min_step: float = 0.05
-    planar: bool = False
 
     @classmethod
     def paper(cls, **overrides: float) -> NEBParams:
@@ -157,7 +146,6 @@ class NEBParams:
             "delta_bar": self.delta_bar > 0,
             "n_max": int(self.n_max) == self.n_max and self.n_max >= 1,
             "resample_step": self.resample_step is None or self.resample_step >= 0,
-            "resolution": self.resolution > 0,
             "accept": self.accept in ACCEPT_RULES,
             "step_shrink": 0 < self.step_shrink <= 1,
             "min_step": 0 < self.min_step <= self.delta_bar,
@@ -207,29 +195,6 @@ class NEBResult:
 
 # --------------------------------------------------------------------------- local paths
 
-# A local path is discretised by :func:`baselines.planning.space.segment_configs` (re-exported
-# here), the configurations the planner's validity checker checks.
-
-
-def path_segments_valid(model: CostModel, path: np.ndarray, resolution: float) -> np.ndarray:
-    """Validity of every local path of ``path`` at ``resolution``, one batched model call.
-
-    Args:
-        model: provides ``is_valid(q (B, N, 4)) -> (B,)``.
-        path: ``(M, N, 4)``.
-        resolution: m of motion of any robot between checked configurations.
-
-    Returns:
-        ``(M - 1,)`` bool: segment ``k`` joins waypoints ``k`` and ``k + 1``.
-    """
-    chunks = [segment_configs(path[k], path[k + 1], resolution) for k in range(len(path) - 1)]
-    if not chunks:
-        return np.zeros(0, dtype=bool)
-    sizes = np.array([len(c) for c in chunks])
-    ok = np.asarray(model.is_valid(np.concatenate(chunks)), dtype=bool)
-    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    return np.logical_and.reduceat(ok, starts)
-
 
 def resample_path(path: np.ndarray, max_step: float) -> np.ndarray:
     """Insert waypoints so that no robot moves more than ``max_step`` between neighbours.
@@ -262,31 +227,6 @@ def resample_path(path: np.ndarray, max_step: float) -> np.ndarray:
     res = np.array(out)
     res[-1] = path[-1]  # exact endpoint (no interpolation round-off)
     return res
-
-
-class _CheckerModel:
-    """A :class:`~baselines.planning.validity.ValidityChecker` seen through the smoother's model
-    API."""
-
-    def __init__(self, checker: ValidityChecker) -> None:
-        self.checker = checker
-        self.params = checker.model.params
-
-    def cost_and_validity(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ev = self.checker.evaluate(q)
-        return ev.cost, ev.valid
-
-    def cost_and_validity_moved(
-        self, q: np.ndarray, robot: int, positions: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        ev = self.checker.evaluate_moved(q, robot, positions)
-        return ev.cost, ev.valid
-
-    def cost(self, q: np.ndarray) -> np.ndarray:
-        return self.checker.evaluate(q).cost
-
-    def is_valid(self, q: np.ndarray) -> np.ndarray:
-        return self.checker.evaluate(q).valid
 
 
 # --------------------------------------------------------------------------- forces
@@ -350,6 +290,8 @@ def neb_forces(
     p_n: np.ndarray,
     params: NEBParams,
     step: float | None = None,
+    *,
+    planar: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The F1 search directions and the forces F2, F3 at one point.
 
@@ -357,13 +299,15 @@ def neb_forces(
         p_p, p_c, p_n: previous, current and next position of the robot, ``(3,)`` m.
         params: NEB parameters.
         step: length of the search directions, m (default ``params.delta_bar``).
+        planar: the robot stays on its horizontal plane: horizontal forces, and the two
+            horizontal normals of ``tau`` as the F1 candidates.
 
     Returns:
         ``(dirs (S, 3), F2 (3,), F3 (3,))``: ``dirs`` are the ``K1 * d_s`` candidates for F1
         (length ``K1 * step``, perpendicular to ``tau``).
     """
     length = params.delta_bar if step is None else step
-    if params.planar:
+    if planar:
         flat = np.array([1.0, 1.0, 0.0])
         p_p, p_c, p_n = p_p * flat, p_c * flat, p_n * flat
         tau, _, _ = _tangent_basis(p_p, p_n)
@@ -389,79 +333,80 @@ def neb_forces(
 # --------------------------------------------------------------------------- the smoother
 
 
+@dataclass
+class _Run:
+    """The bookkeeping of one :meth:`NEBSmoother.smooth` call on one (prepared) path.
+
+    Attributes:
+        step: F1 search length of each (waypoint, robot), m, ``(M, N)``.
+        version: how many moves of each waypoint were applied, ``(M,)``.
+        null: per waypoint and robot, the key of its last null or refused move (or None): the
+            versions of waypoints ``k - 1, k, k + 1`` and the search length then.
+        seg_integral: the objective's ``motion_cost`` of each local path, ``(M - 1,)``.
+    """
+
+    step: np.ndarray
+    version: np.ndarray
+    null: list[list[tuple | None]]
+    seg_integral: np.ndarray
+
+
 class NEBSmoother:
     """Modified NEB smoother of the paper (section VI), never making a path invalid.
 
     Args:
-        model: the planner's :class:`~baselines.planning.validity.ValidityChecker` (its bounds,
-        margin
-            included, and resolution are then the smoother's), or a cost model with batched
-            ``cost`` and ``is_valid`` over ``(B, N, 4)``; if it has
-            ``cost_and_validity(q) -> (cost, valid)`` (``GCMModel``), that single call is used
-            for the candidates.
+        checker: the planner's :class:`~baselines.planning.validity.ValidityChecker`; its
+            bounds (the planner's margin included), its resolution and its space's plane (a
+            planar scenario) are the smoother's.
+        objective: the planner's :class:`~baselines.planning.cost.GCMObjective`; its
+            ``motion_cost`` is the local-path cost of the ``local_path`` acceptance rule.
         params: NEB parameters (the paper's values with the departures listed above;
             ``NEBParams.paper()`` is the literal method).
-        objective: the planner's :class:`~baselines.planning.cost.GCMObjective`; when given, its
-            ``motion_cost`` is the local-path cost of the ``local_path`` acceptance rule
-            (default: the trapezoidal cost integral, the same as ``edge_cost="integral"``).
 
     Example:
-        >>> smoother = NEBSmoother(GCMModel.from_scenario(s))            # doctest: +SKIP
+        >>> smoother = NEBSmoother(problem.checker, problem.objective)     # doctest: +SKIP
         >>> res = smoother.smooth(raw_path, 10, np.random.default_rng(0))  # doctest: +SKIP
     """
 
     def __init__(
         self,
-        model: CostModel | ValidityChecker,
+        checker: ValidityChecker,
+        objective: GCMObjective,
         params: NEBParams | None = None,
-        *,
-        objective=None,
     ) -> None:
-        # The planner's checker (its bounds and margin included) stands in for the model, so
-        # the smoother accepts exactly the configurations the planner accepts.
-        self.checker = model if isinstance(model, ValidityChecker) else None
-        self.model = _CheckerModel(model) if self.checker is not None else model
+        self.checker = checker
         self.objective = objective
         self.params = params if params is not None else NEBParams()
+        self.planar = checker.space.fixed_height is not None
         n_max = self.params.n_max
         self._shrink_scale = 1.0 - np.arange(n_max) / n_max
 
     # -- model access ------------------------------------------------------------------
 
     def _cost_valid(self, q: np.ndarray) -> np.ndarray:
-        """Cost of ``q (B, N, 4)`` with ``inf`` where the configuration is invalid."""
-        both = getattr(self.model, "cost_and_validity", None)
-        if both is not None:
-            c, ok = both(q)
-            c, ok = np.asarray(c, dtype=float), np.asarray(ok, dtype=bool)
-        else:
-            c = np.asarray(self.model.cost(q), dtype=float)
-            ok = np.asarray(self.model.is_valid(q), dtype=bool)
-        return np.where(ok, c, np.inf)
+        """Cost of ``q (B, N, 4)`` with ``inf`` where the checker finds it invalid."""
+        ev = self.checker.evaluate(q)
+        return np.where(np.asarray(ev.valid, dtype=bool), np.asarray(ev.cost, dtype=float), np.inf)
 
     def _cost_valid_moved(self, q: np.ndarray, robot: int, positions: np.ndarray) -> np.ndarray:
         """:meth:`_cost_valid` of ``q`` (N, 4) with robot ``robot`` at each of ``positions``."""
-        moved = getattr(self.model, "cost_and_validity_moved", None)
-        if moved is None:
-            batch = np.repeat(q[None], len(positions), axis=0)
-            batch[:, robot, :3] = positions
-            return self._cost_valid(batch)
-        c, ok = moved(q, robot, positions)
-        return np.where(np.asarray(ok, dtype=bool), np.asarray(c, dtype=float), np.inf)
+        ev = self.checker.evaluate_moved(q, robot, positions)
+        return np.where(np.asarray(ev.valid, dtype=bool), np.asarray(ev.cost, dtype=float), np.inf)
 
     # -- one move ----------------------------------------------------------------------
 
-    def _move(self, path: np.ndarray, costs: np.ndarray, i: int, k: int, stats: NEBResult) -> None:
+    def _move(
+        self, run: _Run, path: np.ndarray, costs: np.ndarray, i: int, k: int, stats: NEBResult
+    ) -> None:
         """Compute and (if allowed) apply the move of robot ``i`` at waypoint ``k``."""
         prm = self.params
-        key = (self._ver[k - 1], self._ver[k], self._ver[k + 1], self._step[k, i])
-        if self._null[k][i] == key:
+        key = (run.version[k - 1], run.version[k], run.version[k + 1], run.step[k, i])
+        if run.null[k][i] == key:
             # Nothing this move depends on changed since it was null: it would be null again.
             stats.moves_skipped += 1
             return
-        self._key = key
         p_p, p_c, p_n = path[k - 1, i, :3], path[k, i, :3], path[k + 1, i, :3]
-        dirs, f2, f3 = neb_forces(p_p, p_c, p_n, prm, self._step[k, i])
+        dirs, f2, f3 = neb_forces(p_p, p_c, p_n, prm, run.step[k, i], planar=self.planar)
         shrink = self._shrink_scale  # F2, F3 scale for n = 0..n_max-1
         # Candidates: the S F1 directions first; then, for the F1 outcome they select, the
         # n_max Algorithm-1 displacements F1 + shrink_n (F2 + F3). Each configuration's cost
@@ -485,83 +430,50 @@ class NEBSmoother:
         else:
             move, c_new = f1, c_f1
         if not np.any(move):
-            self._shrink(k, i)
+            self._shrink(run, k, i, key)
             return
         q_new = path[k].copy()
         q_new[i, :3] = p_c + move
-        r = prm.resolution
+        r = self.checker.resolution
         chunks = [segment_configs(path[k - 1], q_new, r), segment_configs(q_new, path[k + 1], r)]
-        # Both local paths end at waypoints whose costs are known (the discretisation gives
-        # their positions exactly at t = 0 and t = 1): only the configurations between are new.
-        ok, integ = self._segments(chunks, (costs[k - 1], c_new, costs[k + 1]))
+        ok, integ = self._move_segments(chunks, (costs[k - 1], c_new, costs[k + 1]))
         stats.model_calls += 1
         if not bool(np.all(ok)):
             stats.moves_refused_invalid += 1
-            self._shrink(k, i)
+            self._shrink(run, k, i, key)
             return
         if prm.accept == "local_path":
-            before = self._seg_integral[k - 1] + self._seg_integral[k]
+            before = run.seg_integral[k - 1] + run.seg_integral[k]
             if integ[0] + integ[1] > before * (1.0 + 1e-12):
                 stats.moves_refused_local_cost += 1
-                self._shrink(k, i)
+                self._shrink(run, k, i, key)
                 return
-        self._seg_integral[k - 1 : k + 1] = integ
-        self._ver[k] += 1
+        run.seg_integral[k - 1 : k + 1] = integ
+        run.version[k] += 1
         path[k, i, :3] = q_new[i, :3]
         costs[k] = c_new
         stats.moves_applied += 1
 
-    def _shrink(self, k: int, i: int) -> None:
-        """Shorten the F1 search length of robot ``i`` at waypoint ``k`` after a null move."""
+    def _shrink(self, run: _Run, k: int, i: int, key: tuple) -> None:
+        """Record the null move ``key`` of robot ``i`` at waypoint ``k``; shorten its F1 length."""
         prm = self.params
-        self._null[k][i] = self._key
+        run.null[k][i] = key
         if prm.step_shrink < 1.0:
-            self._step[k, i] = max(prm.min_step, self._step[k, i] * prm.step_shrink)
-
-    def _segments(
-        self, chunks: list[np.ndarray], ends: tuple[float, float, float] | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Validity and cost integral of local paths given their checked configurations.
-
-        Args:
-            chunks: per local path, ``(K_j + 1, N, 4)`` configurations including both ends.
-            ends: for two chunks that join three valid waypoints (a move's local paths), the
-                waypoints' costs: then only the configurations between them are evaluated.
-
-        Returns:
-            ``(valid (J,), integral (J,))``: the integral is the trapezoidal
-            ``sum (c_a + c_b) / 2 * |P_b - P_a|`` over consecutive checked configurations, with
-            ``P`` the ``3N`` stacked positions (cost x m); ``inf`` when invalid.
-        """
-        if ends is not None and self.objective is not None:
-            return self._move_segments(chunks, ends)
-        allq = np.concatenate(chunks)
-        c = self._cost_valid(allq)
-        sizes = np.array([len(ch) for ch in chunks])
-        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-        flat = allq[..., :3].reshape(len(allq), -1)
-        ds = np.linalg.norm(np.diff(flat, axis=0), axis=1)
-        trap = 0.5 * (c[1:] + c[:-1]) * ds
-        trap = np.append(trap, 0.0)
-        trap[starts[1:] - 1] = 0.0  # no term across two local paths
-        trap[-1] = 0.0
-        finite = np.isfinite(c)
-        ok = np.logical_and.reduceat(finite, starts)
-        integ = np.add.reduceat(np.where(np.isfinite(trap), trap, 0.0), starts)
-        if self.objective is not None:  # the planner's edge cost, on the same configurations
-            cs = np.split(np.where(finite, c, 0.0), starts[1:])
-            integ = np.array(
-                [self.objective.motion_cost(q, ck) for q, ck in zip(chunks, cs, strict=True)]
-            )
-        return ok, np.where(ok, integ, np.inf)
+            run.step[k, i] = max(prm.min_step, run.step[k, i] * prm.step_shrink)
 
     def _move_segments(
         self, chunks: list[np.ndarray], ends: tuple[float, float, float]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_segments` of a move's two local paths ``a -> q -> b`` with known end costs.
+        """Validity and ``objective.motion_cost`` of a move's two local paths ``a -> q -> b``.
 
-        The same costs and the same ``objective.motion_cost`` calls as :meth:`_segments`, with
-        the three waypoints' (finite: valid) costs taken from ``ends`` instead of re-evaluated.
+        Args:
+            chunks: the two local paths' checked configurations, both ends included
+                (``segment_configs`` gives the waypoints' positions exactly at ``t = 0, 1``).
+            ends: the costs of ``a``, ``q`` and ``b`` (valid, so finite): only the
+                configurations between them are evaluated.
+
+        Returns:
+            ``(valid (2,), cost (2,))``, the cost ``inf`` where invalid.
         """
         c0, c1 = chunks
         n0 = len(c0) - 2
@@ -608,9 +520,7 @@ class NEBSmoother:
         pieces = [path[:1]]
         for k in range(len(path) - 1):
             sub = resample_path(path[k : k + 2], step)
-            if len(sub) > 2 and not bool(
-                np.all(path_segments_valid(self.model, sub, self.params.resolution))
-            ):
+            if len(sub) > 2 and not self.checker.check_path(sub)[0]:
                 sub = path[k : k + 2]
             pieces.append(sub[1:])
         return np.concatenate(pieces)
@@ -628,12 +538,14 @@ class NEBSmoother:
         """Run ``n_iters`` NEB sweeps on ``path``.
 
         Args:
-            path: raw path ``(M, N, 4)`` whose local paths are valid at the resolution.
+            path: raw path ``(M, N, 4)`` whose local paths the checker finds valid.
             n_iters: number of sweeps (iterations), >= 0.
             rng: source of the robot order of each sweep.
-            time_limit: stop after the sweep that passes this wall time, s (``None``: no limit).
+            time_limit: stop once this wall time has passed, s (``None``: no limit); checked
+                after every robot's moves in a sweep (a cut sweep is not counted).
             callback: called as ``callback(iteration, result)`` after every sweep.
-            stop: polled after every sweep; returning True ends the smoothing (Ctrl-C).
+            stop: polled after every robot's moves and every sweep; returning True ends the
+                smoothing (Ctrl-C).
 
         Returns:
             The smoothed path and statistics. Its endpoints equal the input's and every local
@@ -644,29 +556,43 @@ class NEBSmoother:
         t0 = time.perf_counter()
         work = self.prepare(path)
         n_robots = work.shape[1]
-        self._step = np.full(work.shape[:2], self.params.delta_bar)
-        self._ver = np.zeros(len(work), dtype=np.int64)
-        self._null: list[list[tuple | None]] = [[None] * n_robots for _ in range(len(work))]
         costs = self._cost_valid(work)
         if not np.all(np.isfinite(costs)):
             bad = np.nonzero(~np.isfinite(costs))[0].tolist()
             raise ValueError(f"path waypoints {bad[:10]} are invalid configurations")
-        r = self.params.resolution
-        seg_ok, self._seg_integral = self._segments(
-            [segment_configs(work[k], work[k + 1], r) for k in range(len(work) - 1)]
-        )
+        seg_ok, seg_integral = path_segment_costs(self.checker, self.objective, work)
         if not np.all(seg_ok):
             bad = np.nonzero(~seg_ok)[0].tolist()
             raise ValueError(
-                f"local paths {bad[:10]} of the path are invalid at resolution {r} m "
-                "(the smoother needs a valid path)"
+                f"local paths {bad[:10]} of the path are invalid at resolution "
+                f"{self.checker.resolution} m (the smoother needs a valid path)"
             )
+        run = _Run(
+            step=np.full(work.shape[:2], self.params.delta_bar),
+            version=np.zeros(len(work), dtype=np.int64),
+            null=[[None] * n_robots for _ in range(len(work))],
+            seg_integral=np.array(seg_integral, dtype=float),
+        )
         res = NEBResult(path=work, waypoint_costs=costs, model_calls=3)
         res.cost_history.append(float(np.mean(costs)))
+
+        def out_of_budget() -> bool:
+            if time_limit is not None and time.perf_counter() - t0 > time_limit:
+                return True
+            return stop is not None and bool(stop())
+
         for it in range(n_iters):
+            cut = False
             for i in rng.permutation(n_robots):
                 for k in range(1, len(work) - 1):
-                    self._move(work, costs, int(i), k, res)
+                    self._move(run, work, costs, int(i), k, res)
+                # A sweep of a large fleet is long (N x M moves): polled after every robot too.
+                if out_of_budget():
+                    cut = True
+                    break
+            if cut:  # the sweep is cut short; every move made kept the path valid
+                res.cost_history.append(float(np.mean(costs)))
+                break
             res.iterations = it + 1
             res.cost_history.append(float(np.mean(costs)))
             if callback is not None:

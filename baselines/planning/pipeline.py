@@ -5,8 +5,9 @@
 * :func:`make_planner`, :func:`plan_once`, :func:`plan_result`: one raw path (the benchmarks'
   and ``gcm bench``'s entry).
 * :func:`run_pipeline` with :class:`PipelineConfig`: the whole chain ``gcm plan`` and the expert
-  policy run. NEB and the shortcutter use the planner's own checker and objective, so every
-  stage accepts exactly what the planner accepts; one wall budget covers all stages.
+  policy run: plan, :func:`~baselines.planning.simplify.simplify` (NEB and shortcuts, with the
+  planner's own checker and objective, so every stage accepts exactly what the planner
+  accepts), time law; one wall budget covers all stages.
 
 Endpoints closer than ``margin`` to a bound (an expert planning from the fleet's actual state)
 are moved straight inside the margin (:func:`into_margin`); the path keeps the original endpoint
@@ -25,10 +26,10 @@ import numpy as np
 
 from baselines.planning.atrrt import ATRRT, ATRRTParams
 from baselines.planning.cost import GCMObjective
+from baselines.planning.defaults import MARGIN, RESOLUTION
 from baselines.planning.guide import GuidedSampler, GuideParams
-from baselines.planning.neb import NEBParams, NEBSmoother
 from baselines.planning.sampling import Sampler, make_sampler
-from baselines.planning.shortcut import ShortcutParams, Shortcutter
+from baselines.planning.simplify import SimplifyConfig, simplify
 from baselines.planning.space import FleetSpace, wrap_angle
 from baselines.planning.trajectory import (
     Trajectory,
@@ -41,7 +42,7 @@ from baselines.planning.validity import ValidityChecker
 from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import Scenario, load_scenario
 
-PLANNERS = ("trrt", "trrt-mono", "atrrt")
+PLANNERS = ("trrt", "trrt-mono", "trrt-single", "atrrt")
 SAMPLERS = ("gcm", "standard")
 
 
@@ -50,8 +51,10 @@ class Problem:
     """Everything a planner needs for one scenario.
 
     ``space``, ``checker`` and ``objective`` are the planner's: their bounds are the scenario's
-    shrunk by ``margin`` on the free axes. ``bounds_checker`` checks the scenario's own bounds
-    (the model's hard requirements); it is the ``checker`` itself when ``margin`` is 0.
+    shrunk by ``margin`` on the free axes (:func:`build_problem` builds them; ``margin``
+    records what ``space`` was built with, so it has no default of its own).
+    ``bounds_checker`` checks the scenario's own bounds (the model's hard requirements); it is
+    the ``checker`` itself when ``margin`` is 0.
     """
 
     scenario: Scenario
@@ -59,7 +62,7 @@ class Problem:
     space: FleetSpace
     checker: ValidityChecker
     objective: GCMObjective
-    margin: float = 0.0
+    margin: float
     bounds_checker: ValidityChecker | None = None
 
     def __post_init__(self) -> None:
@@ -93,8 +96,8 @@ def margin_space(scenario: Scenario, margin: float, yaw_weight: float = 0.1) -> 
 def build_problem(
     scenario: Scenario | str,
     *,
-    margin: float = 0.05,
-    resolution: float = 0.05,
+    margin: float = MARGIN,
+    resolution: float = RESOLUTION,
     yaw_weight: float = 0.1,
     edge_cost: str = "integral",
 ) -> Problem:
@@ -103,8 +106,10 @@ def build_problem(
     Args:
         scenario: a scenario, or its name or file path.
         margin: clearance the planner keeps from every bound, m (x, y and z; x, y on a planar
-            scenario); 0 plans in the scenario's own bounds (the paper's setting).
-        resolution: validity checking resolution, m of motion of any robot.
+            scenario); 0 plans in the scenario's own bounds (the paper's setting). Default
+            :data:`~baselines.planning.defaults.MARGIN`.
+        resolution: validity checking resolution, m of motion of any robot (default
+            :data:`~baselines.planning.defaults.RESOLUTION`).
         yaw_weight: weight of yaw in the metric, m/rad.
         edge_cost: ``"integral"`` or ``"work"`` (:class:`~baselines.planning.cost.GCMObjective`).
     """
@@ -141,7 +146,8 @@ def make_planner(
     guide: bool | GuideParams | None = None,
     **overrides,
 ) -> TRRT:
-    """A planner by name: ``trrt`` (bidirectional T-RRT), ``trrt-mono``, ``atrrt``.
+    """A planner by name: ``trrt`` (bidirectional T-RRT, Luby restarts), ``trrt-mono``,
+    ``trrt-single`` (``trrt`` without restarts: the paper's single search), ``atrrt``.
 
     ``overrides`` replace fields of the planner's parameter dataclass (e.g. ``delta=0.5``).
     ``guide``: on a planar scenario a sampler given by name is wrapped in a
@@ -169,10 +175,12 @@ def make_planner(
     prm = params if params is not None else TRRTParams()
     if planner == "trrt-mono":
         prm = replace(prm, bidirectional=False)
+    if planner == "trrt-single":
+        prm = replace(prm, restarts=False)
     prm = replace(prm, **overrides) if overrides else prm
     out = TRRT(problem.space, problem.checker, problem.objective, smp, prm)
-    if planner == "trrt-mono":
-        out.name = "trrt-mono"
+    if planner != "trrt":
+        out.name = planner
     return out
 
 
@@ -193,7 +201,7 @@ def plan_once(
         scenario: a scenario, its name or path, or a prebuilt :class:`Problem` (reuse it
             across seeds to skip the set-up).
         seed: seed of the planner's generator.
-        planner: ``trrt`` | ``trrt-mono`` | ``atrrt``.
+        planner: ``trrt`` | ``trrt-mono`` | ``trrt-single`` | ``atrrt``.
         sampler: ``gcm`` | ``standard``.
         time_limit: s. max_iterations: iteration budget.
         guide: the planar workspace guide (:func:`make_planner`; default on planes only).
@@ -311,7 +319,7 @@ class PipelineConfig:
     """Settings of :func:`run_pipeline`: plan, NEB, shortcut, time-parameterise.
 
     Attributes:
-        planner: ``trrt`` | ``trrt-mono`` | ``atrrt``.
+        planner: ``trrt`` | ``trrt-mono`` | ``trrt-single`` | ``atrrt``.
         sampler: ``gcm`` | ``standard``.
         time_limit: wall budget of the whole pipeline (planning, smoothing, shortcutting), s;
             ``None``: none (then ``max_iterations`` must be given). Planning stops at its first
@@ -325,8 +333,10 @@ class PipelineConfig:
             NEB stage's (the NEB path itself if none is), after one more shortcut pass that
             may not raise the average cost at all.
         margin: clearance kept from every bound by the planner, NEB, the shortcutter and the
-            corner blends, m.
-        resolution: validity checking resolution, m of motion of any robot.
+            corner blends, m (default :data:`~baselines.planning.defaults.MARGIN`).
+        resolution: validity checking resolution, m of motion of any robot (default
+            :data:`~baselines.planning.defaults.RESOLUTION`); the corner blends are checked at
+            it too.
         limits: the robots' motion limits for the trajectory.
         blend: continuous-velocity trajectory with corner blends (default); False: the
             polyline time law of :func:`~baselines.planning.trajectory.time_parameterise` (stops at
@@ -345,11 +355,11 @@ class PipelineConfig:
     sampler: str = "gcm"
     time_limit: float | None = 60.0
     max_iterations: int | None = None
-    neb_iters: int = 10
-    shortcut_iters: int = 600
-    shortcut_rounds: int = 2
-    margin: float = 0.05
-    resolution: float = 0.05
+    neb_iters: int = SimplifyConfig.neb_iters
+    shortcut_iters: int = SimplifyConfig.shortcut_iters
+    shortcut_rounds: int = SimplifyConfig.shortcut_rounds
+    margin: float = MARGIN
+    resolution: float = RESOLUTION
     limits: TrajectoryLimits = field(default_factory=TrajectoryLimits)
     blend: bool = True
     planner_overrides: Mapping[str, Any] = field(default_factory=lambda: {"relabel_samples": True})
@@ -381,6 +391,11 @@ class PipelineConfig:
     def build_problem(self, scenario: Scenario | str) -> Problem:
         """The problem of ``scenario`` with this configuration's margin and resolution."""
         return build_problem(scenario, margin=self.margin, resolution=self.resolution)
+
+    def simplifier(self) -> SimplifyConfig:
+        """The NEB and shortcut settings, as :func:`~baselines.planning.simplify.simplify`
+        takes them (default NEB parameters)."""
+        return SimplifyConfig(self.neb_iters, self.shortcut_iters, self.shortcut_rounds)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -521,41 +536,21 @@ def run_pipeline(
         return failed(res.stats.failure or res.stats.stop_reason or "no path found")
     inner = np.array(res.path)
 
-    # 2. NEB, with the planner's checker and objective.
-    smoothed = _neb(problem, inner, cfg, rng_neb, left, stopped, progress, stats)
-    timings["smooth"] = time.perf_counter() - t0 - timings["plan"]
-
-    # 3. Rounds of shortcuts, each followed by NEB on the shorter path.
-    t1 = time.perf_counter()
-    path = smoothed
-    rounds = []
-    stats["shortcut"] = {"rounds": rounds}
-    reference = problem.objective.path_cost(smoothed)
-    best, best_len = smoothed, reference.length
-    for rng_round in rng_cut.spawn(cfg.shortcut_rounds):
-        rng_sc, rng_nb = rng_round.spawn(2)
-        info: dict[str, Any] = {}
-        rounds.append(info)
-        path = _shortcut(problem, path, cfg, rng_sc, left, stopped, progress, info)
-        path = _neb(problem, path, cfg, rng_nb, left, stopped, None, info)
-        pc = problem.objective.path_cost(path)
-        info.update(mean_cost=pc.mean, length=pc.length)
-        # Keep the shortest result that is not costlier on average than NEB alone.
-        if pc.mean <= reference.mean and pc.length < best_len:
-            best, best_len = path, pc.length
-        if "skipped" in info.get("shortcut", {}):
-            break
-    # A last pass that may not raise the average cost at all shortens whichever path was kept.
-    path = best
-    if rounds and not stopped():
-        final: dict[str, Any] = {}
-        cand = _shortcut(problem, best, cfg, rng_cut, left, stopped, None, final, keep_mean=True)
-        pc = problem.objective.path_cost(cand)
-        final.update(mean_cost=pc.mean, length=pc.length, kept=False)
-        if pc.mean <= reference.mean and pc.length < best_len:
-            path, final["kept"] = cand, True
-        stats["shortcut"]["final"] = final
-    timings["shortcut"] = time.perf_counter() - t1
+    # 2-3. NEB, rounds of shortcuts each followed by NEB, a last pass (the planner's checker
+    # and objective throughout).
+    simple = simplify(
+        problem,
+        inner,
+        cfg.simplifier(),
+        rng_neb,
+        rng_cut,
+        deadline=deadline,
+        stop=stopped,
+        progress=progress,
+    )
+    stats.update(simple.stats)
+    timings.update(simple.timings)
+    smoothed, path = simple.smoothed, simple.path
 
     def full(p: np.ndarray) -> np.ndarray:
         parts = ([np.asarray(start, float)[None]] if s_moved else []) + [p]
@@ -569,7 +564,9 @@ def run_pipeline(
     # 4. Time law.
     t1 = time.perf_counter()
     if cfg.blend:
-        traj = blended_trajectory(path, cfg.limits, problem.checker.is_valid_batch)
+        traj = blended_trajectory(
+            path, cfg.limits, problem.checker.is_valid_batch, resolution=problem.checker.resolution
+        )
     else:
         traj = time_parameterise(path, cfg.limits)
     timings["trajectory"] = time.perf_counter() - t1
@@ -585,85 +582,3 @@ def run_pipeline(
         else _with_endpoints(problem, res, start if s_moved else None, goal if g_moved else None)
     )
     return PipelineResult(True, None, raw, smoothed, path, traj, stats, bool(stopped()), plan)
-
-
-def _neb(problem, path, cfg, rng, left, stopped, progress, stats) -> np.ndarray:
-    """NEB-smooth ``path`` within the budget; the input back if NEB is off or refuses it."""
-    info: dict[str, Any] = {"iterations_requested": cfg.neb_iters, "iterations": 0}
-    stats["smoother"] = info
-    remaining = left()
-    if (
-        cfg.neb_iters == 0
-        or len(path) < 3
-        or stopped()
-        or (remaining is not None and remaining <= 0)
-    ):
-        info["skipped"] = "off" if cfg.neb_iters == 0 else "no time left or stopped"
-        return path
-    params = NEBParams(
-        resolution=problem.checker.resolution, planar=problem.space.fixed_height is not None
-    )
-    smoother = NEBSmoother(problem.checker, params, objective=problem.objective)
-    cb = None
-    if progress is not None:
-
-        def cb(it: int, r) -> None:
-            progress("smooth", float(it), float(cfg.neb_iters), f"cost {r.cost_history[-1]:.3f}")
-
-    try:
-        r = smoother.smooth(
-            path, cfg.neb_iters, rng, time_limit=remaining, callback=cb, stop=stopped
-        )
-    except ValueError as e:  # the smoother refused the path: keep it as it is
-        info["error"] = str(e)
-        return path
-    info.update(
-        params=asdict(params),
-        iterations=r.iterations,
-        moves_tried=r.moves_tried,
-        moves_applied=r.moves_applied,
-        model_calls=r.model_calls,
-        time_s=r.time_s,
-    )
-    ok, seg = problem.checker.check_path(r.path)
-    if not ok:  # never expected: NEB keeps every local path valid; checked all the same
-        info["rejected"] = f"invalid at local path {seg}"
-        return path
-    return np.array(r.path)
-
-
-def _shortcut(problem, path, cfg, rng, left, stopped, progress, stats, keep_mean=False):
-    """Shortcut ``path`` within the budget; the input back if off or out of time."""
-    remaining = left()
-    if (
-        cfg.shortcut_iters == 0
-        or len(path) < 3
-        or stopped()
-        or (remaining is not None and remaining <= 0)
-    ):
-        stats["shortcut"] = {
-            "skipped": "off" if cfg.shortcut_iters == 0 else "no time left or stopped"
-        }
-        return path
-    sc = Shortcutter(
-        problem.checker,
-        problem.objective,
-        ShortcutParams(iterations=cfg.shortcut_iters, keep_mean=keep_mean),
-    )
-    cb = None
-    if progress is not None:
-
-        def cb(it: int, r) -> None:
-            progress("shortcut", float(it), float(cfg.shortcut_iters), f"accepted {r.accepted}")
-
-    try:
-        r = sc.shortcut(path, rng, time_limit=remaining, stop=stopped, callback=cb)
-    except ValueError as e:
-        stats["shortcut"] = {"error": str(e)}
-        return path
-    stats["shortcut"] = r.to_dict()
-    ok, seg = problem.checker.check_path(r.path)
-    if not ok:  # never expected; checked all the same
-        stats["shortcut"]["rejected"] = f"invalid at local path {seg}"
-        return path
-    return r.path

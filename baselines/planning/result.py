@@ -46,6 +46,8 @@ class PlannerStats:
     cycles_added: int = 0
     first_solution_cost: float | None = None  # AT-RRT: graph cost of the first path
     best_solution_cost: float | None = None  # AT-RRT: graph cost of the returned path
+    restarts: int = 0  # T-RRT: times the trees were dropped and regrown (TRRTParams.restarts)
+    tree_iterations: list[int] = field(default_factory=list)  # per tree grown; sum = iterations
 
     @property
     def rejected(self) -> int:

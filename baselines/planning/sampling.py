@@ -2,7 +2,7 @@
 
 * :class:`StandardSampler` draws every robot uniformly in the bounds (the paper's "standard
   shooting function").
-* :class:`GCMSampler` is the paper's GCM shooting function (section V.B; gcm-model.md
+* :class:`GCMSampler` is the paper's GCM shooting function (section V.B; docs/gcm-model.md
   section 4): a random permutation of the robots; the first uniform in the bounds; each next
   one uniform *in volume* in the spherical shell ``[r_in, D]`` around the previous robot of
   the permutation, redrawn until inside the bounds; yaw uniform. The chain keeps consecutive
@@ -62,7 +62,7 @@ class GCMSampler:
     Args:
         space: the fleet space.
         D: outer radius of the shell, m (the communication range ``D``).
-        r_in: inner radius of the shell, m (default 0.25, the paper's ``d_m``); ``0 <= r_in < D``.
+        r_in: inner radius of the shell, m (the paper's ``d_m``); ``0 <= r_in < D``.
         batch: candidates drawn at once per robot (speed only: the first candidate inside the
             bounds is kept, which is rejection sampling, so the distribution is the same).
         max_redraws: give up after this many candidates for one robot (a robot whose shell
@@ -71,14 +71,15 @@ class GCMSampler:
             small for the shell.
         max_restarts: see ``max_redraws``.
 
-    Use :meth:`from_params` to take ``D`` and ``d_m`` from a ``GCMParams``.
+    Use :meth:`from_params` to take ``D`` and ``d_m`` from a ``GCMParams`` (the model's values
+    live there only: this module imports no part of ``gcm_env``, so it has no defaults).
     """
 
     def __init__(
         self,
         space: FleetSpace,
-        D: float = 2.5,
-        r_in: float = 0.25,
+        D: float,
+        r_in: float,
         *,
         batch: int = 16,
         max_redraws: int = 1000,

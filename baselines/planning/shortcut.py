@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from baselines.planning.defaults import SHORTCUT_ITERS
+
 __all__ = ["ShortcutParams", "ShortcutResult", "Shortcutter", "path_segment_costs"]
 
 
@@ -45,7 +47,7 @@ class ShortcutParams:
             corners, mostly valid); the other half anywhere after ``i``.
     """
 
-    iterations: int = 600
+    iterations: int = SHORTCUT_ITERS
     keep_mean: bool = False
     max_failures: int | None = 150
     partial: float = 0.5

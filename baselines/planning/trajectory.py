@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from baselines.planning.defaults import RESOLUTION
 from baselines.planning.space import wrap_angle
 
 __all__ = [
@@ -302,7 +303,7 @@ class BlendedTrajectory:
         limits: TrajectoryLimits,
         is_valid=None,
         *,
-        resolution: float = 0.05,
+        resolution: float = RESOLUTION,
         blend_fraction: float = 0.5,
         max_halvings: int = 4,
         grid_step: float = 0.02,
@@ -439,6 +440,8 @@ class BlendedTrajectory:
         grids, stops = [], []
         for j in range(len(ell)):
             n_int = max(8 if np.any(c2[j]) else 1, math.ceil(ell[j] / h))
+            if (j == 0 or stop_after[j - 1]) and (j == len(ell) - 1 or stop_after[j]):
+                n_int = max(n_int, 2)  # at rest at both ends: one interval would have no speed
             g = s0[j] + np.linspace(0.0, ell[j], n_int + 1)
             grids.append(np.stack([g, np.full(len(g), j)], axis=1))
             st = np.zeros(len(g), dtype=bool)

@@ -5,7 +5,7 @@ IEEE T-RO 2010 (T-RRT, the original transition test and minimal expansion contro
 Devaurs, Siméon, Cortés, "Enhancing the transition-based RRT to deal with complex cost spaces",
 ICRA 2013 (the enhanced transition test, the default here as in Move3D and OMPL) and
 "Optimal path planning in complex cost spaces with sampling-based algorithms", T-ASE 2016
-(bidirectional T-RRT). The algorithm is gcm-model.md section 5.
+(bidirectional T-RRT). The algorithm is docs/gcm-model.md section 5.
 
 One iteration (phases numbered as in :meth:`TRRT._run_batch` and :meth:`TRRT._iterate`):
 
@@ -29,22 +29,23 @@ One iteration (phases numbered as in :meth:`TRRT._run_batch` and :meth:`TRRT._it
    :meth:`TRRT._try_connect` for the direction).
 
 Choice: bidirectional with greedy connection is the default because it is what meets the
-project's time target on ``academic`` (median iterations to a path about 25 % fewer than with
-``"direct"``).
+project's time target on ``academic`` (it needs fewer iterations to a path than ``"direct"``;
+figures in docs/results.md, "Planner settings: figures moved out of docstrings").
 
 Why the mono tree connects greedily by default (a departure from the spec's direct rule, kept
-as ``connect="direct"``): on ``academic`` the goal (a square of side 2 around a pole, cost
-16.5) lies in a narrow valid region costlier than the tree's surroundings (compact formations,
-cost about 3). The tree crowds the goal region but its nodes stay about 2 m (largest robot
-motion) from the goal, where a single straight local path to the goal is mostly invalid (the
-links weaken below ``lambda2_min`` on the way) or not monotone in cost, so the direct rule
-tried about 50 connections in 90 000 iterations and failed 3 seeds of 3 in 30 s. Reaching the
-goal by ordinary extension alone (as OMPL's ``TRRT`` does: it tests every new node for the
-goal and relies on its goal bias) needs a goal-biased sample for each of the last steps, which
-at the spec's ``goal_bias = 0.05`` is too rare. The greedy connection is RRT-Connect's
-"connect" toward the goal: every node it adds is a valid extension toward the goal, as a run
-of goal-biased samples would add, transition-tested except where it climbs no higher than the
-goal's own cost (``goal_climb``, see :class:`TRRTParams`; ``goal_climb=False`` tests every step).
+as ``connect="direct"``): on ``academic`` the goal (a square of side 2 around a pole) lies in a
+narrow valid region costlier than the tree's surroundings (compact formations). The tree
+crowds the goal region but its nodes stay a few metres (largest robot motion) from the goal,
+where a single straight local path to the goal is mostly invalid (the links weaken below
+``lambda2_min`` on the way) or not monotone in cost, so the direct rule seldom even tries a
+connection and fails within the budget (figures in docs/results.md, the same section).
+Reaching the goal by ordinary extension alone (as OMPL's ``TRRT`` does: it tests every new
+node for the goal and relies on its goal bias) needs a goal-biased sample for each of the last
+steps, which at the spec's ``goal_bias = 0.05`` is too rare. The greedy connection is
+RRT-Connect's "connect" toward the goal: every node it adds is a valid extension toward the
+goal, as a run of goal-biased samples would add, transition-tested except where it climbs no
+higher than the goal's own cost (``goal_climb``, see :class:`TRRTParams`; ``goal_climb=False``
+tests every step).
 
 Speed: the per-iteration work that does not depend on the tree's growth is done for
 ``batch_size`` iterations at once (samples, nearest neighbours, steps, and the validity of the
@@ -78,10 +79,51 @@ from baselines.planning.space import FleetSpace, wrap_angle
 from baselines.planning.tree import SearchTree
 from baselines.planning.validity import MotionCheck, ValidityChecker
 
-__all__ = ["CONNECTS", "TRANSITIONS", "PlanResult", "PlannerStats", "TRRT", "TRRTParams"]
+__all__ = [
+    "CONNECTS",
+    "TRANSITIONS",
+    "PlanResult",
+    "PlannerStats",
+    "TRRT",
+    "TRRTParams",
+    "luby",
+    "restart_rng",
+]
 
 TRANSITIONS = ("enhanced", "original")
 CONNECTS = ("greedy", "direct")
+
+#: Spawn-key tag of the restart generators, so that they never coincide with the children a
+#: caller spawns from the same seed (the pipeline spawns planner, NEB and shortcut ones).
+RESTART_KEY = 0x7E57A27
+
+
+def luby(i: int) -> int:
+    """The Luby sequence 1, 1, 2, 1, 1, 2, 4, 1, ... (``i >= 1``): within a log factor of the
+    best fixed restart budget for any run-time distribution (Luby, Sinclair, Zuckerman 1993)."""
+    if i < 1:
+        raise ValueError(f"luby(i) needs i >= 1, got {i}")
+    while True:
+        k = i.bit_length()  # 2**(k-1) <= i < 2**k
+        if i == (1 << k) - 1:
+            return 1 << (k - 1)
+        i -= (1 << (k - 1)) - 1
+
+
+def restart_rng(
+    seed: np.random.SeedSequence | None, k: int, fallback: np.random.Generator
+) -> np.random.Generator:
+    """The generator of restart ``k`` (>= 1) of a search seeded by ``seed``.
+
+    A child of ``seed`` (spawn key ``seed.spawn_key + (RESTART_KEY, k)``), so it depends on the
+    run's seed and ``k`` only, not on how many numbers earlier trees drew. A generator without
+    a ``SeedSequence`` gets a seed drawn from ``fallback`` (the search's current generator):
+    still deterministic, as the draws before it are.
+    """
+    if seed is None:
+        return np.random.default_rng(fallback.integers(0, 2**63))
+    child = np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, RESTART_KEY, k))
+    return np.random.default_rng(child)
 
 
 def relabel_toward(q_from: np.ndarray, q_to: np.ndarray, max_passes: int = 64) -> np.ndarray:
@@ -128,7 +170,7 @@ class TRRTParams:
     Attributes:
         delta: largest motion of any robot per extension step, m (> 0). Default 0.75: three
             times the robot keep-out ``d_m`` and well under the range ``D = 2.5``, so one step
-            cannot jump across a thin wall or break a link outright; 15 checks at 0.05 m.
+            cannot jump across a thin wall or break a link outright.
         goal_bias: probability of sampling the goal (or the other tree's root), [0, 1].
         rho: largest fraction of refinement nodes (minimal expansion control), [0, 1].
         transition: ``"enhanced"`` (Devaurs 2013, default) or ``"original"`` (Jaillet 2010).
@@ -175,6 +217,17 @@ class TRRTParams:
             planar spaces only, so 3D results stay those of the paper's planner.
         initial_capacity: preallocated nodes per tree (grows by doubling).
         batch_size: iterations prepared at once (speed only; see the module docstring).
+        restarts: restart the search from fresh trees on a Luby schedule (default True):
+            tree ``k`` (0-based) gets ``restart_base * luby(k + 1)`` iterations (1, 1, 2, 1, 1,
+            2, 4, ... times the base), then the trees are dropped and regrown from the start
+            and goal with a generator of their own (:func:`restart_rng`), so one unlucky tree
+            no longer spends the whole budget (the search's heavy tail). Same seed, same plan.
+            ``False``: the paper's single search (the ``trrt-single`` planner). AT-RRT never
+            restarts (its anytime phase improves the one graph it has).
+        restart_base: iterations of the first tree (>= 2, even so that the trees keep taking
+            turns in the same order after a restart). Default 16384: every fingerprinted
+            pipeline case (at most 11452 iterations) solves within it, so results that the
+            first tree finds are those of the single search.
     """
 
     delta: float = 0.75
@@ -196,6 +249,8 @@ class TRRTParams:
     min_cost_range: float = 1.0
     initial_capacity: int = 1024
     batch_size: int = 16
+    restarts: bool = True
+    restart_base: int = 16384
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.delta) and self.delta > 0):
@@ -217,6 +272,12 @@ class TRRTParams:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+        if int(self.restart_base) != self.restart_base or self.restart_base < 2:
+            raise ValueError(f"restart_base must be a whole number >= 2, got {self.restart_base}")
+        if self.restart_base % 2:
+            raise ValueError(
+                f"restart_base must be even (the trees take turns), got {self.restart_base}"
+            )
         if not (math.isfinite(self.min_cost_range) and self.min_cost_range > 0):
             raise ValueError(f"min_cost_range must be finite and > 0, got {self.min_cost_range}")
         if self.n_fail_max < 1 or self.initial_capacity < 2:
@@ -249,6 +310,14 @@ class _Search:
     connection: tuple | None = None
     active: int = 0
     extra: dict = field(default_factory=dict)  # subclasses' state (AT-RRT's graph)
+    # restarts: the run's seed, the roots' costs, where the current trees began and must end
+    seed: np.random.SeedSequence | None = None
+    start: np.ndarray | None = None
+    start_cost: float = 0.0
+    start_lam: float = 0.0
+    restart_begin: int = 0
+    restart_end: int | None = None
+    finished_trees: list[int] = field(default_factory=list)  # iterations of each dropped tree
 
     def new_gid(self) -> int:
         self.n_global += 1
@@ -317,9 +386,13 @@ class TRRT:
             return self._finish(s, self._connection_path(s))
         if s.stats.stop_reason:
             return self._finish(s, None)
+        if self.params.restarts:
+            s.restart_end = self.params.restart_base * luby(1)
         last_progress = s.t0
         while True:
             reason = self._run_batch(s, time_limit, max_iterations, stop)
+            if s.connection is None and not reason and s.stats.iterations == s.restart_end:
+                self._restart(s)
             if s.connection is not None:
                 s.stats.stop_reason = "solved"
                 return self._finish(s, self._connection_path(s))
@@ -352,7 +425,6 @@ class TRRT:
     # ------------------------------------------------------------------ set-up and budgets
 
     def _setup(self, start, goal, time_limit, max_iterations, rng) -> _Search:
-        p = self.params
         if time_limit is None and max_iterations is None:
             raise ValueError(
                 "give time_limit and/or max_iterations: an unbounded search never ends"
@@ -373,15 +445,9 @@ class TRRT:
         self.checker.n_evaluations = 0
         stats = PlannerStats(planner=self.name)
         ev = self.checker.evaluate(np.stack([start, goal]))
-        n_trees = 2 if p.bidirectional else 1
-        trees = [
-            SearchTree(
-                self.space.n_robots, p.initial_capacity, self.space.yaw_weight, p.init_temperature
-            )
-            for _ in range(n_trees)
-        ]
+        seed = getattr(rng.bit_generator, "seed_seq", None)
         s = _Search(
-            trees=trees,
+            trees=self._new_trees(),
             rng=rng,
             stats=stats,
             t0=t0,
@@ -389,6 +455,10 @@ class TRRT:
             goal_cost=float(ev.cost[1]),
             goal_lam=float(ev.lambda2[1]),
             mean_endpoint_cost=float(0.5 * (ev.cost[0] + ev.cost[1])),
+            seed=seed if isinstance(seed, np.random.SeedSequence) else None,
+            start=start,
+            start_cost=float(ev.cost[0]),
+            start_lam=float(ev.lambda2[0]),
         )
         for key, i in (("start", 0), ("goal", 1)):
             if not ev.valid[i]:
@@ -399,15 +469,43 @@ class TRRT:
         prepare = getattr(self.sampler, "prepare", None)
         if prepare is not None:  # a sampler that depends on the endpoints (the planar guide)
             prepare(start, goal)
-        trees[0].add(start, float(ev.cost[0]), float(ev.lambda2[0]), -1, s.new_gid())
-        if p.bidirectional:
-            trees[1].add(goal, s.goal_cost, s.goal_lam, -1, s.new_gid())
-        self._on_root_added(s)
-        # A direct connection start -> goal first (trivial problems end here).
-        self._try_connect(s, 0, 0)
+        self._plant(s)
         if s.connection is not None:
             stats.stop_reason = "solved"
         return s
+
+    def _new_trees(self) -> list[SearchTree]:
+        p = self.params
+        return [
+            SearchTree(
+                self.space.n_robots, p.initial_capacity, self.space.yaw_weight, p.init_temperature
+            )
+            for _ in range(2 if p.bidirectional else 1)
+        ]
+
+    def _plant(self, s: _Search) -> None:
+        """Root the (empty) trees at the start and goal, then try start -> goal directly
+        (trivial problems end here)."""
+        s.trees[0].add(s.start, s.start_cost, s.start_lam, -1, s.new_gid())
+        if self.params.bidirectional:
+            s.trees[1].add(s.goal, s.goal_cost, s.goal_lam, -1, s.new_gid())
+        self._on_root_added(s)
+        self._try_connect(s, 0, 0)
+
+    def _restart(self, s: _Search) -> None:
+        """Drop the trees and grow fresh ones from the roots, with restart ``k``'s generator
+        and a budget of ``restart_base * luby(k + 1)`` iterations."""
+        st = s.stats
+        s.finished_trees.append(st.iterations - s.restart_begin)
+        st.restarts += 1
+        k = st.restarts
+        s.rng = restart_rng(s.seed, k, s.rng)
+        s.trees = self._new_trees()
+        s.n_global = 0
+        s.extra = {}
+        s.restart_begin = st.iterations
+        s.restart_end = st.iterations + self.params.restart_base * luby(k + 1)
+        self._plant(s)
 
     def _on_root_added(self, s: _Search) -> None:
         """Hook for subclasses (AT-RRT builds its graph)."""
@@ -443,6 +541,8 @@ class TRRT:
             k = min(k, max_iterations - st.iterations)
         if k <= 0:
             return "iteration_limit"
+        if s.restart_end is not None:  # the batch ends where the trees restart
+            k = min(k, s.restart_end - st.iterations)
         n_trees = len(s.trees)
         tree_of = (st.iterations + np.arange(k)) % n_trees
 
@@ -743,6 +843,7 @@ class TRRT:
         st.nodes_per_tree = [t.n for t in s.trees]
         st.nodes = sum(st.nodes_per_tree)
         st.temperatures = [t.temperature for t in s.trees]
+        st.tree_iterations = [*s.finished_trees, st.iterations - s.restart_begin]
         st.elapsed = time.perf_counter() - s.t0
         st.model_evaluations = self.checker.n_evaluations
 
@@ -774,4 +875,9 @@ class TRRT:
             f"{st.rejected_cost_threshold} cost threshold; {st.connect_attempts} connection "
             f"attempts ({st.connect_rejected_invalid} invalid, {st.connect_rejected_cost} "
             f"rejected on cost: not monotone, or failed the transition test)"
+            + (
+                f"; {st.restarts} restarts, iterations per tree {st.tree_iterations}"
+                if st.restarts
+                else ""
+            )
         )

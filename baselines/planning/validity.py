@@ -1,7 +1,7 @@
 """Validity of fleet configurations and of local paths, with the GCM cost computed alongside.
 
 A configuration is valid when every robot is inside the bounds and ``lambda2 >= lambda2_min``
-(gcm-model.md section 3). A local path (the straight motion of :meth:`FleetSpace.interpolate`)
+(docs/gcm-model.md section 3). A local path (the straight motion of :meth:`FleetSpace.interpolate`)
 is valid when every configuration on it, taken at a resolution of at most ``resolution`` metres
 of motion of any robot, is valid. All the configurations of one local path are evaluated in a
 single batched call of the model, and their costs are returned so that the planner never
@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from baselines.planning.defaults import RESOLUTION
 from baselines.planning.space import FleetSpace, segment_configs
 
 
@@ -63,13 +64,14 @@ class ValidityChecker:
         model: a ``gcm_env.connectivity.GCMModel`` (or anything with its ``evaluate``).
         space: the fleet space; its bounds are enforced in addition to the model's own.
         resolution: largest motion of any robot between two checked configurations, m
-            (default 0.05, gcm-model.md section 3).
+            (default :data:`~baselines.planning.defaults.RESOLUTION`, docs/gcm-model.md
+            section 3).
 
     Attributes:
         n_evaluations: configurations evaluated so far (for statistics).
     """
 
-    def __init__(self, model, space: FleetSpace, resolution: float = 0.05) -> None:
+    def __init__(self, model, space: FleetSpace, resolution: float = RESOLUTION) -> None:
         if not (math.isfinite(resolution) and resolution > 0):
             raise ValueError(f"resolution must be finite and > 0 m, got {resolution}")
         self.model = model
@@ -232,13 +234,36 @@ class ValidityChecker:
             first waypoint).
         """
         path = self.space.check_shape(path, "path")
-        parts = [path[:1]] + [
-            self.motion_configs(path[k], path[k + 1]) for k in range(len(path) - 1)
-        ]
-        seg = np.concatenate([[0]] + [np.full(len(p), k) for k, p in enumerate(parts[1:])])
-        ev = self.evaluate(np.concatenate(parts, axis=0))
-        bad = np.flatnonzero(~ev.valid)
-        return (True, -1) if bad.size == 0 else (False, int(seg[bad[0]]))
+        k = first_invalid_local_path(self.is_valid_batch, path, self.resolution)
+        return k < 0, k
+
+
+def first_invalid_local_path(is_valid, path: np.ndarray, resolution: float) -> int:
+    """The one check of a whole path: its first waypoint and every local path at ``resolution``.
+
+    The configurations of :func:`~baselines.planning.space.segment_configs` (the planner's own
+    discretisation) go into one batched ``is_valid`` call. The planner's checker passes its
+    :meth:`ValidityChecker.is_valid_batch` (:meth:`ValidityChecker.check_path`); the benchmark
+    harness passes the model's ``is_valid`` (the scenario's bounds, no margin), so a planner that
+    skips checks is still caught.
+
+    Args:
+        is_valid: ``is_valid(q (B, N, 4)) -> (B,) bool``.
+        path: ``(M, N, 4)``, M >= 1.
+        resolution: largest motion of any robot between checked configurations, m.
+
+    Returns:
+        The index ``k`` of the first invalid local path ``path[k] -> path[k + 1]`` (``0`` also
+        covers an invalid first waypoint), or ``-1`` when all are valid.
+    """
+    parts = [path[:1]] + [
+        segment_configs(path[k], path[k + 1], resolution, include_start=False)
+        for k in range(len(path) - 1)
+    ]
+    seg = np.concatenate([[0]] + [np.full(len(p), k) for k, p in enumerate(parts[1:])])
+    ok = np.asarray(is_valid(np.concatenate(parts, axis=0)), dtype=bool)
+    bad = np.flatnonzero(~ok)
+    return -1 if bad.size == 0 else int(seg[bad[0]])
 
 
 _ORDERS: dict[int, np.ndarray] = {}

@@ -34,10 +34,13 @@ expert), so they work for any scenario, fleet size and dynamics the env supports
   back inside ``bounds_margin``; the goal part is scaled by ``(lambda2 - lambda2_min) /
   lambda_slow`` (in [0.1, 1]), so the fleet slows down as connectivity falls, and the
   ``gradient`` controller's ascent of ``lambda2`` is added. Its gains were chosen on training
-  seeds of ``RandomForest-v1`` (docs/learning.md).
+  seeds of ``RandomForest-v1`` (docs/learning.md). ``k_vortex > 0`` turns the dropped
+  heading-in part into a horizontal detour round the obstacle (a vortex field).
 
-* :class:`PredictiveField`: the potential field behind a sampling-based safety filter, the
-  stronger teacher. Each step it predicts the fleet ``horizon`` steps ahead under the field's
+* :class:`PredictiveField`: the potential field behind a sampling-based safety filter
+  (:class:`SafetyFilter`, which :class:`baselines.policies.shield.Shield` puts behind any
+  policy), the stronger teacher (:class:`PredictiveDetour`: the same with the detour, for
+  every fleet size). Each step it predicts the fleet ``horizon`` steps ahead under the field's
   command held constant; when some predicted configuration breaks a hard requirement or has
   ``lambda2 < lambda2_min``, it predicts ``candidates`` alternatives as well (the command
   halved, zero, and Gaussian perturbations of it drawn from a generator seeded at reset) and
@@ -64,7 +67,9 @@ __all__ = [
     "GoToGoal",
     "GradientAscent",
     "PotentialField",
+    "PredictiveDetour",
     "PredictiveField",
+    "SafetyFilter",
     "velocity_to_action",
 ]
 
@@ -150,6 +155,19 @@ class GradientAscent:
         return velocity_to_action(sim, v)
 
 
+def _detour(v: np.ndarray, away: np.ndarray) -> np.ndarray:
+    """Unit horizontal tangent of an obstacle (``away``: unit normal) on the side ``v`` already
+    heads to (counter-clockwise when head-on): a vortex field (De Luca and Oriolo, ICRA 1994)
+    that leads a robot around the obstacle instead of stalling in front of it. (Keeping the
+    side while the robot stays near the obstacle did worse on training maps: 35 of 40.)"""
+    t = np.array([-away[1], away[0], 0.0])
+    norm = float(np.linalg.norm(t))
+    if norm < 1e-6:  # the obstacle is straight above or below: no horizontal way round
+        return np.zeros(3)
+    t /= norm
+    return -t if float(v @ t) < 0.0 else t
+
+
 def _lambda2_ascent(model: GCMModel, q: np.ndarray, k_lambda: float) -> tuple[float, np.ndarray]:
     """``lambda2`` of ``q`` and the ascent velocity ``k (c(lambda2) / c_max) dlambda2/dp``."""
     prm = model.params
@@ -172,6 +190,8 @@ class PotentialField:
         k_lambda: gain of the ``lambda2`` ascent (as in :class:`GradientAscent`).
         lambda_slow: ``lambda2`` margin over ``lambda2_min`` below which the fleet slows down.
         bounds_margin: distance to the floor and ceiling below which they push back, m.
+        k_vortex: share of the heading-in velocity that sliding turns into a horizontal
+            detour around the obstacle (0: none; see :class:`PredictiveField`).
     """
 
     gain: float = 1.5
@@ -181,6 +201,7 @@ class PotentialField:
     k_lambda: float = 3.0
     lambda_slow: float = 2.0
     bounds_margin: float = 0.6
+    k_vortex: float = 0.0
     name: str = "potential-field"
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -214,7 +235,10 @@ class PotentialField:
                 away /= max(float(np.linalg.norm(away)), 1e-9)
                 into = float(v[i] @ away)
                 if into < 0.0:
-                    v[i] -= min(1.0, (self.rho - d[i, k]) / span) * into * away
+                    share = min(1.0, (self.rho - d[i, k]) / span)
+                    v[i] -= share * into * away
+                    if self.k_vortex > 0.0:
+                        v[i] += self.k_vortex * share * -into * _detour(v[i], away)
                 gap = max(float(d[i, k]) - prm.d_m, 0.02)
                 v[i] += self.k_rep * (1.0 / gap - 1.0 / span) * away
         # 3. floor and ceiling, then the connectivity ascent
@@ -228,47 +252,58 @@ class PotentialField:
         return velocity_to_action(sim, v)
 
 
-@dataclass
-class PredictiveField(PotentialField):
-    """:class:`PotentialField` behind a sampling-based safety filter (module docstring).
+class SafetyFilter:
+    """The sampling-based safety filter of :class:`PredictiveField` and of
+    :class:`baselines.policies.shield.Shield`: one piece, so both act alike.
 
-    Args (beyond :class:`PotentialField`'s):
+    :meth:`filter` predicts the fleet ``horizon`` steps ahead under a command held constant;
+    when some predicted configuration breaks a hard requirement or has ``lambda2 <
+    lambda2_min``, it predicts ``candidates`` alternatives as well (the command halved, zero,
+    and Gaussian perturbations of its steering components, drawn from a generator seeded at
+    :meth:`reset`) and returns the one whose first bad step is latest, then whose fleet ends
+    nearest the goal.
+
+    Args:
         horizon: prediction steps (of the env's ``dt``).
-        candidates: random alternatives predicted when the field's command is unsafe.
+        candidates: random alternatives predicted when the command is unsafe.
         sigma: standard deviation of their perturbation, in action units.
     """
 
-    horizon: int = 8
-    candidates: int = 64
-    sigma: float = 0.8
-    name: str = "predictive-field"
+    def __init__(self, horizon: int = 8, candidates: int = 64, sigma: float = 0.8) -> None:
+        self.horizon, self.candidates, self.sigma = int(horizon), int(candidates), float(sigma)
 
-    def reset(self, env: Any, seed: int | None = None) -> None:
-        super().reset(env, seed)
+    def reset(self, sim: Any, model: GCMModel, seed: int | None = None) -> None:
+        """Attach to the env's simulation (just reset) and the GCM model of its scenario."""
+        self._sim, self._model = sim, model
+        self._goal_centre = sim.scenario.goal[:, :3].mean(axis=0)
         self._rng = np.random.default_rng(0 if seed is None else seed)
-        dyn = self._sim.dynamics
         # the command components that steer (kinematic3d and holonomic: not the yaw rate)
-        self._steer = slice(0, 3) if dyn.action_dim == 4 else slice(0, 2)
+        self._steer = slice(0, 3) if sim.dynamics.action_dim == 4 else slice(0, 2)
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        n = self._sim.n_robots
-        nominal = super().act(obs).reshape(n, -1).astype(np.float64)
-        first, _ = self._predict(nominal[None])
-        if first[0] > self.horizon:
-            return nominal.astype(np.float32).reshape(-1)
-        noise = np.zeros((self.candidates,) + nominal.shape)
+    def is_safe(self, command: np.ndarray) -> bool:
+        """Whether the fleet stays valid for ``horizon`` steps under ``command`` (N, A)."""
+        first, _ = self.predict(np.asarray(command, dtype=np.float64)[None])
+        return bool(first[0] > self.horizon)
+
+    def filter(self, command: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``(command, False)`` when ``command`` (N, A), float64, is predicted safe, else
+        ``(the filter's choice (N, A), True)``."""
+        if self.is_safe(command):
+            return command, False
+        n = command.shape[0]
+        noise = np.zeros((self.candidates,) + command.shape)
         noise[..., self._steer] = self._rng.normal(
             0.0, self.sigma, (self.candidates, n, self._steer.stop)
         )
         options = np.concatenate(
-            [nominal[None], 0.5 * nominal[None], 0.0 * nominal[None], nominal[None] + noise]
+            [command[None], 0.5 * command[None], 0.0 * command[None], command[None] + noise]
         )
         options = np.clip(options, -1.0, 1.0)
-        first, dist = self._predict(options)
+        first, dist = self.predict(options)
         best = int(np.lexsort((dist, -first))[0])  # latest first bad step, then nearest
-        return options[best].astype(np.float32).reshape(-1)
+        return options[best], True
 
-    def _predict(self, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For K constant commands (K, N, A): the first predicted step that breaks a hard
         requirement or has ``lambda2 < lambda2_min`` (``horizon + 1``: none), and the distance
         of the fleet's final centroid to the goal's, each (K,)."""
@@ -281,6 +316,46 @@ class PredictiveField(PotentialField):
         first = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, self.horizon + 1)
         centre = path[:, -1, :, :3].mean(axis=1)
         return first, np.linalg.norm(centre - self._goal_centre, axis=-1)
+
+
+@dataclass
+class PredictiveField(PotentialField):
+    """:class:`PotentialField` behind the :class:`SafetyFilter` (module docstring).
+
+    Args (beyond :class:`PotentialField`'s): ``horizon``, ``candidates``, ``sigma`` of the
+    :class:`SafetyFilter`.
+    """
+
+    horizon: int = 8
+    candidates: int = 64
+    sigma: float = 0.8
+    name: str = "predictive-field"
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        super().reset(env, seed)
+        self._filter = SafetyFilter(self.horizon, self.candidates, self.sigma)
+        self._filter.reset(self._sim, self._model, seed)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        n = self._sim.n_robots
+        nominal = super().act(obs).reshape(n, -1).astype(np.float64)
+        chosen, _ = self._filter.filter(nominal)
+        return chosen.astype(np.float32).reshape(-1)
+
+
+@dataclass
+class PredictiveDetour(PredictiveField):
+    """:class:`PredictiveField` with the obstacle detour (``k_vortex = 1``), the teacher for
+    every fleet size. Without the detour the filter holds a fleet that meets a tree head-on
+    still in front of it until the time limit, most often with 3 robots, whose single triangle
+    of links leaves no way to pass a trunk between them: on 10 training maps of
+    ``RandomForest-v1`` (ring sensor) it reaches 9, 10, 8, 9 of 10 with 3, 4, 6, 8 robots
+    against 5, 9, 8, 8 without (docs/learning.md). Not the default of ``predictive-field``: the
+    detour costs that one a map it solved (seed 300039, ``tests/test_controllers.py``).
+    """
+
+    k_vortex: float = 1.0
+    name: str = "predictive-detour"
 
 
 def _predict_configs(sim: Any, commands: np.ndarray, horizon: int) -> np.ndarray:
@@ -306,7 +381,7 @@ def _predict_configs(sim: Any, commands: np.ndarray, horizon: int) -> np.ndarray
             out[:, t] = q.reshape(k, n, 4)
         return out
     dt = float(dyn.dt)
-    limits = (dt, float(dyn.v_max), dyn.a_max * dt, float(dyn.yaw_rate_max), dyn.yaw_accel_max * dt)
+    limits = (dt, float(dyn.v_max), dyn.a_max * dt, float(dyn.yaw_rate_max), dyn.yaw_acc_max * dt)
     a = np.zeros((len(c), 4))
     for t in range(horizon):
         if a_dim == 3:  # holonomic: (vx, vy, yaw rate)
@@ -328,4 +403,5 @@ CONTROLLERS = {
     "gradient": GradientAscent,
     "potential-field": PotentialField,
     "predictive-field": PredictiveField,
+    "predictive-detour": PredictiveDetour,
 }

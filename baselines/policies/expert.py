@@ -193,8 +193,6 @@ def _is_scalar(v: Any) -> bool:
 def env_limits(dynamics: Any, fraction: float = 1.0) -> TrajectoryLimits:
     """The trajectory limits of an env's dynamics (``kinematic3d`` or ``planar``), scaled."""
     yaw_acc = getattr(dynamics, "yaw_acc_max", None)
-    if yaw_acc is None:
-        yaw_acc = getattr(dynamics, "yaw_accel_max", None)
     return TrajectoryLimits(
         v_max=fraction * float(dynamics.v_max),
         a_max=fraction * float(dynamics.a_max),
@@ -207,7 +205,7 @@ class ExpertPolicy:
     """The planner pipeline as a policy: ``reset(env, seed)`` after ``env.reset``, then ``act``.
 
     Works on every GCM env (Gymnasium or PettingZoo, any registered id, any scenario file): it
-    needs ``env.unwrapped.sim`` (a :class:`gcm_env.envs.common.FleetSim`).
+    needs ``env.unwrapped.sim`` (a :class:`gcm_env.envs.fleet_sim.FleetSim`).
 
     Attributes (after :meth:`reset`): ``trajectory`` (the one being tracked, or None),
     ``plans`` (plans made this episode), ``planning_s`` (planning time this episode, s),

@@ -1,8 +1,10 @@
 """The dynamics contract every fleet model implements.
 
 A dynamics model owns the state of one fleet of ``n_robots`` robots and advances it by a fixed
-time step ``dt`` given normalised commands in ``[-1, 1]``. It knows nothing of obstacles, rewards
-or RL: the world (:mod:`gcm_env.world`) checks geometry, the task (:mod:`gcm_env.task`) scores.
+time step ``dt`` given normalised commands in ``[-1, 1]``. It knows nothing of rewards or RL,
+nor of the GCM model: the world (:mod:`gcm_env.world`) checks the model's requirements, the task
+(:mod:`gcm_env.task`) scores. Obstacles enter only as a model's physics needs them (the planar
+pymunk model collides its discs with the obstacles' footprints; the kinematic one ignores them).
 
 Conventions (see ``docs/architecture.md``): metres, seconds, radians; a fleet configuration
 ``q`` is a float64 array ``(n_robots, 4)`` holding ``x, y, z, yaw``.
@@ -61,6 +63,18 @@ class Dynamics(Protocol):
         ...
 
 
+def real_array(x: object, what: str = "action") -> np.ndarray:
+    """``x`` as a float64 array; ``ValueError`` in one line for complex, text or object entries
+    (numpy would drop an imaginary part silently, or fail on text in words of its own)."""
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError) as e:  # ragged nesting
+        raise ValueError(f"{what} is not an array of numbers ({e})") from None
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"{what} must hold real numbers, got dtype {a.dtype}")
+    return a.astype(np.float64, copy=False)
+
+
 def check_action(action: object, shape: tuple[int, ...], *, clip: bool = True) -> np.ndarray:
     """Validate a command array and return it as float64, clipped to [-1, 1].
 
@@ -73,9 +87,10 @@ def check_action(action: object, shape: tuple[int, ...], *, clip: bool = True) -
         A float64 array of ``shape``, with every entry in [-1, 1] if ``clip``.
 
     Raises:
-        ValueError: the shape differs from ``shape`` or an entry is NaN or infinite.
+        ValueError: the shape differs from ``shape``, an entry is not a real number, or is NaN
+            or infinite.
     """
-    a = np.asarray(action, dtype=np.float64)
+    a = real_array(action)
     if a.shape != shape:
         raise ValueError(f"action has shape {a.shape}, expected {shape}")
     # A sum is finite only if every term is (NaN and inf propagate), so this is exact and fast;

@@ -20,7 +20,7 @@ the mass decides what happens when robots push each other. Two drives:
   ``a_max``: a simple model of wheel grip.
 
 Yaw is kinematic: bodies have an infinite moment of inertia, so contacts never spin a robot;
-the yaw rate tracks its command with at most ``yaw_accel_max`` (rad/s^2). Robots stay at the
+the yaw rate tracks its command with at most ``yaw_acc_max`` (rad/s^2). Robots stay at the
 fixed ``height`` (z). Contacts are frictionless and inelastic by default (robots slide along
 walls, never bounce); pymunk tolerates an overlap of at most 1 mm between touching shapes.
 
@@ -35,6 +35,7 @@ action sequence give bit-identical trajectories (pymunk is deterministic for the
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Literal
 
@@ -117,7 +118,10 @@ class PlanarDynamics:
         v_max: speed for an action of 1, m/s (> 0).
         yaw_rate_max: yaw rate for an action of 1, rad/s (> 0).
         a_max: largest linear acceleration the velocity tracker applies, m/s^2 (> 0).
-        yaw_accel_max: largest yaw acceleration, rad/s^2 (> 0).
+        yaw_acc_max: largest yaw acceleration, rad/s^2 (> 0); the name of
+            :class:`~gcm_env.dynamics.kinematic3d.Kinematic3D` and the trajectory limits.
+        yaw_accel_max: deprecated spelling of ``yaw_acc_max`` (still accepted, with a
+            ``DeprecationWarning``).
         substeps: pymunk sub-steps per ``dt``. ``None``: enough that no robot moves more than
             a quarter of its radius per sub-step at ``v_max`` (at least 4).
         friction: contact friction coefficient (>= 0); 0 lets robots slide along walls.
@@ -143,11 +147,19 @@ class PlanarDynamics:
         v_max: float = 1.0,
         yaw_rate_max: float = 1.0,
         a_max: float = 2.0,
-        yaw_accel_max: float = 4.0,
+        yaw_acc_max: float = 4.0,
         substeps: int | None = None,
         friction: float = 0.0,
         elasticity: float = 0.0,
+        yaw_accel_max: float | None = None,
     ) -> None:
+        if yaw_accel_max is not None:
+            warnings.warn(
+                "PlanarDynamics: yaw_accel_max is deprecated, pass yaw_acc_max",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            yaw_acc_max = yaw_accel_max
         for name, val in (
             ("dt", dt),
             ("robot_radius", robot_radius),
@@ -155,7 +167,7 @@ class PlanarDynamics:
             ("v_max", v_max),
             ("yaw_rate_max", yaw_rate_max),
             ("a_max", a_max),
-            ("yaw_accel_max", yaw_accel_max),
+            ("yaw_acc_max", yaw_acc_max),
         ):
             if not (math.isfinite(val) and val > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {val!r}")
@@ -184,7 +196,7 @@ class PlanarDynamics:
         self.v_max = float(v_max)
         self.yaw_rate_max = float(yaw_rate_max)
         self.a_max = float(a_max)
-        self.yaw_accel_max = float(yaw_accel_max)
+        self.yaw_acc_max = float(yaw_acc_max)
         self.substeps = int(substeps)
         self.friction = float(friction)
         self.elasticity = float(elasticity)
@@ -250,6 +262,16 @@ class PlanarDynamics:
 
     # ------------------------------------------------------------------ protocol
 
+    @property
+    def yaw_accel_max(self) -> float:
+        """Deprecated spelling of :attr:`yaw_acc_max`."""
+        warnings.warn(
+            "PlanarDynamics.yaw_accel_max is deprecated, read yaw_acc_max",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.yaw_acc_max
+
     def reset(self, q0: np.ndarray) -> None:
         """Rebuild the space with the robots at ``q0``, at rest.
 
@@ -311,7 +333,7 @@ class PlanarDynamics:
             speed_cmd = a[:, 0] * self.v_max
         h = self.dt / self.substeps
         dv_max = self.a_max * h
-        dw_max = self.yaw_accel_max * h
+        dw_max = self.yaw_acc_max * h
         for _ in range(self.substeps):
             self._omega += np.clip(omega_cmd - self._omega, -dw_max, dw_max)
             for i, body in enumerate(self._bodies):

@@ -7,6 +7,8 @@
   kinematic fleets at once.
 * :class:`~gcm_env.envs.sb3_vec_env.GCMSB3VecEnv`: Stable-Baselines3 ``VecEnv`` over it.
 * :class:`~gcm_env.envs.curriculum.StartCurriculum`: starts along a reference path.
+* :class:`~gcm_env.envs.settings.EnvSettings`: the frozen settings every adapter is built from
+  (its keyword arguments), checked in one place.
 
 The classes load on first use, so importing this package stays cheap.
 """
@@ -22,10 +24,12 @@ if TYPE_CHECKING:
     from gcm_env.envs.gym_env import GCMEnv
     from gcm_env.envs.parallel_env import GCMParallelEnv
     from gcm_env.envs.sb3_vec_env import GCMSB3VecEnv
+    from gcm_env.envs.settings import EnvSettings
     from gcm_env.envs.vector_env import GCMVectorEnv
 
 __all__ = [
     "ENV_IDS",
+    "EnvSettings",
     "GCMEnv",
     "GCMParallelEnv",
     "GCMSB3VecEnv",
@@ -40,6 +44,7 @@ _LAZY = {
     "GCMVectorEnv": "gcm_env.envs.vector_env",
     "GCMSB3VecEnv": "gcm_env.envs.sb3_vec_env",
     "StartCurriculum": "gcm_env.envs.curriculum",
+    "EnvSettings": "gcm_env.envs.settings",
 }
 
 

@@ -2,27 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from gcm_env.envs.common import (
-    FleetSim,
-    ScenarioGenerator,
-    ScenarioLike,
-    check_render_mode,
-    check_start_noise,
-    first_sim,
-    fleet_sim_kwargs,
-    make_renderer,
-    pop_start_option,
-    redraw_sim,
-    resolve_generator,
-)
-from gcm_env.envs.curriculum import StartCurriculum, resolve_curriculum
+from gcm_env.envs.fleet_sim import FleetSim, first_sim, redraw_sim
+from gcm_env.envs.rendering import make_renderer
+from gcm_env.envs.settings import EnvSettings, ScenarioLike, check_render_mode
+from gcm_env.envs.starts import pop_start_option
 from gcm_env.task import TaskConfig
 
 __all__ = ["GCMEnv"]
@@ -78,7 +67,8 @@ class GCMEnv(gym.Env):
 
     The range sensor reads the distance to the first obstacle or bounds wall along R = 14
     fixed world-frame directions (the 6 axes, then the 8 cube diagonals), capped at
-    ``ray_range`` (2 m).
+    ``ray_range`` (2 m); ``world_config={"rays": "ring"}`` takes a lidar-like ring of 34
+    (:class:`~gcm_env.world.WorldConfig`).
 
     ## Rewards
 
@@ -138,6 +128,9 @@ class GCMEnv(gym.Env):
 
     ## Arguments
 
+    The keywords below, each a field of :class:`~gcm_env.envs.settings.EnvSettings` (checked
+    there, and kept as ``env.settings``); or ``settings=`` an ``EnvSettings`` alone.
+
     ```python
     gymnasium.make("gcm_env/Academic-v0")       # also Forest-v0, RandomForest-v0, Open-v0,
                                                 # PlanarAcademic-v0, PlanarAcademicDiffDrive-v0,
@@ -149,11 +142,15 @@ class GCMEnv(gym.Env):
     * ``dynamics``: ``"kinematic3d"`` (default) or ``"planar"`` (pymunk ground robots).
     * ``drive``: ``"holonomic"`` (default) or ``"diff_drive"`` (planar only).
     * ``dt``: control step, s (0.1). ``v_max``: speed scale, m/s (1). ``yaw_rate_max``: rad/s (1).
-    * ``dynamics_kwargs``: further arguments of the dynamics (e.g. ``a_max``, ``robot_radius``).
+    * ``dynamics_kwargs``: further arguments of the dynamics (e.g. ``a_max``, ``yaw_acc_max``,
+      ``robot_radius``).
     * ``task_config``: a :class:`~gcm_env.task.TaskConfig`, or a dict of its fields laid over
       the version's defaults.
+    * ``world_config``: the range sensor, a :class:`~gcm_env.world.WorldConfig` or a dict of
+      its fields (``rays``, ``ray_range``, ``rays_see_bounds``; inside ``task_config``, where
+      they used to be, they are still accepted and moved here).
     * ``task_version``: 0 (``TaskConfig()``) or 1 (``TaskConfig.v1``); ``horizon``: the v1
-      horizon (the ``-v1`` ids pass their time limit).
+      horizon (the ``-v1`` ids pass their time limit; default: ``gcm_env/GCM-v1``'s, 2000).
     * ``curriculum``: a start curriculum (see Starting state).
     * ``start_noise``: standard deviation of the start noise (0).
     * ``scenario_generator``: ``"forest"`` or a callable ``f(rng, **generator_kwargs)``
@@ -177,44 +174,26 @@ class GCMEnv(gym.Env):
 
     def __init__(
         self,
-        scenario: ScenarioLike = "academic",
+        scenario: ScenarioLike | None = None,
         *,
-        dynamics: str = "kinematic3d",
-        drive: str = "holonomic",
-        dt: float = 0.1,
-        v_max: float = 1.0,
-        yaw_rate_max: float = 1.0,
-        dynamics_kwargs: Mapping[str, Any] | None = None,
-        task_config: TaskConfig | Mapping[str, Any] | None = None,
-        task_version: int = 0,
-        horizon: int | None = None,
-        curriculum: StartCurriculum | Mapping[str, Any] | None = None,
-        start_noise: float = 0.0,
-        scenario_generator: str | ScenarioGenerator | None = None,
-        generator_kwargs: Mapping[str, Any] | None = None,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = (640, 480),
+        settings: EnvSettings | None = None,
+        **kwargs: Any,
     ) -> None:
-        check_render_mode(render_mode, self.metadata["render_modes"])
-        self.start_noise = check_start_noise(start_noise)
-        self.curriculum = resolve_curriculum(curriculum)
-        self.render_mode = render_mode
-        self.render_size = (int(render_size[0]), int(render_size[1]))
-        self._generator = resolve_generator(scenario_generator)
-        self._generator_kwargs = dict(generator_kwargs or {})
-        self._sim_kwargs = fleet_sim_kwargs(
-            dynamics=dynamics,
-            dt=dt,
-            v_max=v_max,
-            yaw_rate_max=yaw_rate_max,
-            drive=drive,
-            dynamics_kwargs=dynamics_kwargs,
-            task_config=task_config,
-            task_version=task_version,
-            horizon=horizon,
-        )
-        self._sim = first_sim(scenario, self._generator, self._generator_kwargs, self._sim_kwargs)
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
+        if scenario is not None:
+            kwargs["scenario"] = scenario
+        self.settings = s = EnvSettings.of(settings, kwargs, "GCMEnv")
+        if s.max_episode_steps is not None:
+            raise ValueError(
+                "GCMEnv leaves the episode length to gymnasium.make(..., max_episode_steps=N); "
+                f"its settings have max_episode_steps={s.max_episode_steps}"
+            )
+        check_render_mode(s.render_mode, self.metadata["render_modes"])
+        self.start_noise = s.start_noise
+        self.curriculum = s.make_curriculum()
+        self.render_mode = s.render_mode
+        self.render_size = s.render_size
+        self._sim = first_sim(s)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / s.dt)}
         task = self._sim.task
         n_act = self._sim.n_robots * self._sim.action_dim
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), dtype=np.float32)
@@ -253,10 +232,8 @@ class GCMEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         start = pop_start_option(options, gym.logger.warn)
-        if self._generator is not None:
-            self._sim = redraw_sim(
-                self._sim, self._generator, self.np_random, self._generator_kwargs, self._sim_kwargs
-            )
+        if self.settings.scenario_generator is not None:
+            self._sim = redraw_sim(self._sim, self.settings, self.np_random)
             if self._renderer is not None:
                 self._renderer.set_scenario(self._sim.scenario)
         state = self._sim.reset(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -18,21 +19,11 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from gcm_env.envs.common import (
-    FleetSim,
-    ScenarioGenerator,
-    ScenarioLike,
-    check_render_mode,
-    check_start_noise,
-    first_sim,
-    fleet_sim_kwargs,
-    make_renderer,
-    pop_start_option,
-    redraw_sim,
-    resolve_generator,
-)
-from gcm_env.envs.curriculum import StartCurriculum, resolve_curriculum
-from gcm_env.task import TaskConfig
+from gcm_env.dynamics.base import real_array
+from gcm_env.envs.fleet_sim import FleetSim, first_sim, redraw_sim
+from gcm_env.envs.rendering import make_renderer
+from gcm_env.envs.settings import EnvSettings, ScenarioLike, check_render_mode
+from gcm_env.envs.starts import pop_start_option
 
 __all__ = ["GCMParallelEnv", "env", "parallel_env", "raw_env"]
 
@@ -85,11 +76,15 @@ class GCMParallelEnv(ParallelEnv):
     ## Arguments
 
     ``scenario``, ``dynamics``, ``drive``, ``dt``, ``v_max``, ``yaw_rate_max``,
-    ``dynamics_kwargs``, ``task_config``, ``start_noise``, ``scenario_generator``,
-    ``generator_kwargs``, ``render_mode``, ``render_size`` as in ``GCMEnv``; ``max_cycles``:
-    steps before truncation (300; also the v1 horizon unless ``horizon`` is given).
-    ``task_version``, ``horizon`` and ``curriculum`` as in ``GCMEnv``: an invalid ``start``
-    reset option raises ``ValueError`` naming the requirement that fails.
+    ``dynamics_kwargs``, ``task_config``, ``world_config``, ``start_noise``,
+    ``scenario_generator``, ``generator_kwargs``, ``render_mode``, ``render_size`` as in
+    ``GCMEnv`` (the fields of :class:`~gcm_env.envs.settings.EnvSettings`, kept as
+    ``env.settings``; or ``settings=`` one alone); ``max_cycles``: steps before truncation
+    (PettingZoo's name for ``EnvSettings.max_episode_steps``; default: the episode length of
+    ``gcm_env/GCM-v0`` or ``-v1``, 1000 or 2000, as ``pettingzoo.make`` passes each id's own;
+    also the v1 horizon unless ``horizon`` is given). ``task_version``, ``horizon`` and
+    ``curriculum`` as in ``GCMEnv``: an invalid ``start`` reset option raises ``ValueError``
+    naming the requirement that fails.
 
     Also registered in PettingZoo's registry under the Gymnasium ids:
     ``pettingzoo.make("parallel", "gcm_env/Academic-v0")`` (after ``import gcm_env``).
@@ -109,48 +104,28 @@ class GCMParallelEnv(ParallelEnv):
 
     def __init__(
         self,
-        scenario: ScenarioLike = "academic",
+        scenario: ScenarioLike | None = None,
         *,
-        dynamics: str = "kinematic3d",
-        drive: str = "holonomic",
-        dt: float = 0.1,
-        v_max: float = 1.0,
-        yaw_rate_max: float = 1.0,
-        dynamics_kwargs: Mapping[str, Any] | None = None,
-        task_config: TaskConfig | Mapping[str, Any] | None = None,
-        task_version: int = 0,
-        horizon: int | None = None,
-        curriculum: StartCurriculum | Mapping[str, Any] | None = None,
-        start_noise: float = 0.0,
-        scenario_generator: str | ScenarioGenerator | None = None,
-        generator_kwargs: Mapping[str, Any] | None = None,
-        max_cycles: int = 300,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = (640, 480),
+        max_cycles: int | None = None,
+        settings: EnvSettings | None = None,
+        **kwargs: Any,
     ) -> None:
-        check_render_mode(render_mode, self.metadata["render_modes"])
-        if int(max_cycles) < 1:
-            raise ValueError(f"max_cycles must be >= 1, got {max_cycles!r}")
-        self.start_noise = check_start_noise(start_noise)
-        self.curriculum = resolve_curriculum(curriculum)
-        self._generator = resolve_generator(scenario_generator)
-        self._generator_kwargs = dict(generator_kwargs or {})
-        self._sim_kwargs = fleet_sim_kwargs(
-            dynamics=dynamics,
-            dt=dt,
-            v_max=v_max,
-            yaw_rate_max=yaw_rate_max,
-            drive=drive,
-            dynamics_kwargs=dynamics_kwargs,
-            task_config=task_config,
-            task_version=task_version,
-            horizon=int(max_cycles) if task_version == 1 and horizon is None else horizon,
-        )
-        self._sim = first_sim(scenario, self._generator, self._generator_kwargs, self._sim_kwargs)
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / float(dt))}
-        self.max_cycles = int(max_cycles)
-        self.render_mode = render_mode
-        self.render_size = (int(render_size[0]), int(render_size[1]))
+        if scenario is not None:
+            kwargs["scenario"] = scenario
+        if max_cycles is not None:
+            kwargs["max_episode_steps"] = max_cycles
+        s = EnvSettings.of(settings, kwargs, "GCMParallelEnv")
+        if s.max_episode_steps is None:  # truncation needs a length: the table's
+            s = replace(s, max_episode_steps=s.episode_steps())
+        self.settings = s
+        check_render_mode(s.render_mode, self.metadata["render_modes"])
+        self.start_noise = s.start_noise
+        self.curriculum = s.make_curriculum()
+        self._sim = first_sim(s)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / s.dt)}
+        self.max_cycles = s.max_episode_steps
+        self.render_mode = s.render_mode
+        self.render_size = s.render_size
         n = self._sim.n_robots
         self.possible_agents = [f"robot_{i}" for i in range(n)]
         self.agents: list[str] = []
@@ -197,15 +172,9 @@ class GCMParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
-        start = pop_start_option(options, logger.warn)
-        if self._generator is not None:
-            self._sim = redraw_sim(
-                self._sim,
-                self._generator,
-                self._np_random,
-                self._generator_kwargs,
-                self._sim_kwargs,
-            )
+        start = pop_start_option(options, logger.warn, strict=False)  # PettingZoo's API test
+        if self.settings.scenario_generator is not None:
+            self._sim = redraw_sim(self._sim, self.settings, self._np_random)
             if self._renderer is not None:
                 self._renderer.set_scenario(self._sim.scenario)
         state = self._sim.reset(
@@ -231,7 +200,7 @@ class GCMParallelEnv(ParallelEnv):
         sim = self._sim
         a = np.empty((sim.n_robots, sim.action_dim))
         for agent in self.possible_agents:
-            act = np.asarray(actions[agent], dtype=np.float64)
+            act = real_array(actions[agent], f"action of {agent}")
             if act.shape != (sim.action_dim,):
                 raise ValueError(
                     f"action of {agent} has shape {act.shape}, expected ({sim.action_dim},)"

@@ -1,9 +1,12 @@
 """Gymnasium and PettingZoo ids of the GCM environments.
 
-``import gcm_env`` calls :func:`register_envs`, so ``gymnasium.make("gcm_env/Academic-v0")``
-works after it (Gymnasium 1.x no longer loads plugins from package entry points; without the
-import, ``gymnasium.make("gcm_env:gcm_env/Academic-v0")`` imports the package itself). The same
-ids are registered in PettingZoo's registries (``pettingzoo.make("parallel", id)`` gives the
+``import gcm_env`` calls :func:`register_on_import`, so ``gymnasium.make("gcm_env/Academic-v0")``
+works after it, whichever of the two was imported first. Gymnasium 1.x no longer loads plugins
+from package entry points, and a core import (``gcm_env.scenario``) must load neither Gymnasium
+nor PettingZoo, so the ids are registered at once where the library is already imported, else
+right after its import (:mod:`gcm_env.envs.after_import`). Without ``import gcm_env``,
+``gymnasium.make("gcm_env:gcm_env/Academic-v0")`` imports the package itself. The same ids are
+registered in PettingZoo's registries (``pettingzoo.make("parallel", id)`` gives the
 :class:`~gcm_env.envs.parallel_env.GCMParallelEnv`, ``pettingzoo.make("aec", id)`` its AEC
 form), with ``max_cycles`` equal to ``max_episode_steps``.
 
@@ -12,6 +15,8 @@ form), with ``max_cycles`` equal to ``max_episode_steps``.
 | ``gcm_env/Academic-v*`` | ``academic`` | ``kinematic3d`` | 1000 / 1000 | yes |
 | ``gcm_env/Forest-v*`` | ``forest`` | ``kinematic3d`` | 800 / 2000 | yes |
 | ``gcm_env/Open-v*`` | ``open`` (no obstacles) | ``kinematic3d`` | 400 / 1000 | yes |
+| ``gcm_env/Corridor-v*`` | ``corridor`` (ladder rung) | ``kinematic3d`` | 1000 / 1000 | yes |
+| ``gcm_env/WallGap-v*`` | ``wall_gap`` (ladder rung) | ``kinematic3d`` | 1000 / 1000 | yes |
 | ``gcm_env/RandomForest-v*`` | generated at each reset | ``kinematic3d`` | 800 / 2000 | no |
 | ``gcm_env/PlanarAcademic-v*`` | ``planar_academic`` | ``planar``, holonomic | 900 / 1000 | yes |
 | ``gcm_env/PlanarAcademicDiffDrive-v*`` | ``planar_academic`` | diff drive | 1600 / 1600 | yes |
@@ -34,9 +39,15 @@ from the env's ``np_random`` at every reset. ``GCM-v*`` defaults to ``academic``
 
 from __future__ import annotations
 
-import gymnasium
+from gcm_env.envs.after_import import call_after_import
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = [
+    "ENV_IDS",
+    "register_envs",
+    "register_gymnasium",
+    "register_on_import",
+    "register_pettingzoo",
+]
 
 _ENTRY = "gcm_env.envs.gym_env:GCMEnv"
 _VECTOR = "gcm_env.envs.vector_env:GCMVectorEnv"
@@ -51,6 +62,9 @@ _TABLE: dict[str, tuple[dict, int, int, bool]] = {
     "Academic": ({"scenario": "academic"}, 1000, 1000, True),
     "Forest": ({"scenario": "forest"}, 800, 2000, True),
     "Open": ({"scenario": "open"}, 400, 1000, True),
+    # the difficulty ladder's rungs between Open and Academic (docs/rl.md)
+    "Corridor": ({"scenario": "corridor"}, 1000, 1000, True),
+    "WallGap": ({"scenario": "wall_gap"}, 1000, 1000, True),
     "RandomForest": (
         {"scenario_generator": "forest", "generator_kwargs": {"n_robots": 4}},
         800,
@@ -99,8 +113,24 @@ _SPECS = _specs()
 ENV_IDS: tuple[str, ...] = tuple(_SPECS)
 
 
-def register_envs() -> None:
-    """Register every GCM id with Gymnasium and, if installed, PettingZoo (idempotent)."""
+def episode_steps(task_version: int, name: str = "GCM") -> int:
+    """The episode length of id ``gcm_env/{name}-v{task_version}``, from the table above.
+
+    The default name is ``GCM``, whose kwargs are none: a bare ``GCMEnv()``,
+    ``GCMParallelEnv()`` or ``GCMVectorEnv()`` is that id, so its ``max_cycles`` and its v1
+    ``horizon`` default to this number (1000 in v0, 2000 in v1) as ``gymnasium.make`` would.
+    """
+    if task_version not in (0, 1):
+        raise ValueError(f"task_version must be 0 or 1, got {task_version!r}")
+    if name not in _TABLE:
+        raise ValueError(f"unknown env name {name!r}; known: {sorted(_TABLE)}")
+    return _TABLE[name][1 + task_version]
+
+
+def register_gymnasium() -> None:
+    """Register every GCM id with Gymnasium (idempotent; imports it)."""
+    import gymnasium
+
     for env_id, (kwargs, steps, vector) in _SPECS.items():
         if env_id in gymnasium.registry:
             continue
@@ -110,11 +140,18 @@ def register_envs() -> None:
             vector_entry_point=_VECTOR if vector else None,
             max_episode_steps=steps,
             kwargs=kwargs,
+            # Gymnasium 1.4's PassiveEnvChecker marks its first reset checked before calling
+            # it: when that reset raises (an invalid "start" option), its saved data stays None
+            # and the next step fails inside gymnasium (TypeError: cannot unpack None). The
+            # full check_env runs on every id in tests/test_envs.py instead.
+            disable_env_checker=True,
         )
-    try:
-        import pettingzoo
-    except ImportError:  # pragma: no cover - pettingzoo is a dependency
-        return
+
+
+def register_pettingzoo() -> None:
+    """Register every GCM id with PettingZoo, parallel and AEC (idempotent; imports it)."""
+    import pettingzoo
+
     if not hasattr(pettingzoo, "register"):  # pragma: no cover - PettingZoo < 1.27
         return
     for env_id, (kwargs, steps, _) in _SPECS.items():
@@ -124,3 +161,19 @@ def register_envs() -> None:
         ):
             if env_id not in registry:
                 pettingzoo.register(kind, env_id, entry, max_cycles=steps, kwargs=dict(kwargs))
+
+
+def register_envs() -> None:
+    """Register every GCM id with Gymnasium and, if installed, PettingZoo, now (idempotent)."""
+    register_gymnasium()
+    try:
+        register_pettingzoo()
+    except ImportError:  # pragma: no cover - pettingzoo is a dependency
+        pass
+
+
+def register_on_import() -> None:
+    """Register with Gymnasium and PettingZoo each now if imported, else once it is imported:
+    what ``import gcm_env`` does, loading neither library itself."""
+    call_after_import("gymnasium", register_gymnasium)
+    call_after_import("pettingzoo", register_pettingzoo)

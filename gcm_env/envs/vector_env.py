@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -11,22 +11,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from gcm_env.dynamics.base import check_action
-from gcm_env.dynamics.kinematic3d import BatchedKinematic3D
-from gcm_env.dynamics.planar import BatchedPlanar
-from gcm_env.envs.common import (
-    DYNAMICS,
-    ScenarioLike,
-    check_start,
-    check_start_noise,
-    draw_start,
-    make_renderer,
-    make_world_task,
-    resolve_scenario,
-    resolve_task_config,
-)
-from gcm_env.envs.curriculum import StartCurriculum, resolve_curriculum
-from gcm_env.task import TaskConfig, sample_starts
+from gcm_env.dynamics.base import check_action, real_array
+from gcm_env.envs.fleet_sim import make_dynamics, make_world_task
+from gcm_env.envs.rendering import make_renderer
+from gcm_env.envs.settings import EnvSettings, ScenarioLike, check_render_mode, resolve_scenario
+from gcm_env.envs.starts import check_reset_options, check_start, draw_start
+from gcm_env.task import sample_starts
 
 __all__ = ["GCMVectorEnv"]
 
@@ -85,9 +75,11 @@ class GCMVectorEnv(VectorEnv):
     ## Arguments
 
     ``num_envs``; ``scenario``, ``dt``, ``v_max``, ``yaw_rate_max``, ``dynamics_kwargs``,
-    ``task_config``, ``task_version``, ``horizon`` (v1: ``max_episode_steps`` unless given),
-    ``curriculum``, ``start_noise``, ``render_mode`` (``"rgb_array"``: a frame of sub-env 0)
-    and ``render_size`` as in ``GCMEnv``; ``max_episode_steps``; ``autoreset_mode``;
+    ``task_config``, ``world_config``, ``task_version``, ``horizon`` (v1:
+    ``max_episode_steps`` unless given), ``curriculum``, ``start_noise``, ``render_mode``
+    (``"rgb_array"``: a frame of sub-env 0) and ``render_size`` as in ``GCMEnv`` (the fields
+    of :class:`~gcm_env.envs.settings.EnvSettings`, kept as ``env.settings``; or ``settings=``
+    one alone); ``max_episode_steps`` (``EnvSettings.max_episode_steps``); ``autoreset_mode``;
     ``threads`` (default True): on a machine with more than one core, measure batches of at
     least 256 robots on two threads, the obstacle queries beside the GCM model (identical
     results; :meth:`~gcm_env.world.World.use_threads`).
@@ -112,33 +104,24 @@ class GCMVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        scenario: ScenarioLike = "academic",
+        scenario: ScenarioLike | None = None,
         *,
-        dynamics: str = "kinematic3d",
-        drive: str = "holonomic",
-        dt: float = 0.1,
-        v_max: float = 1.0,
-        yaw_rate_max: float = 1.0,
-        dynamics_kwargs: Mapping[str, Any] | None = None,
-        task_config: TaskConfig | Mapping[str, Any] | None = None,
-        task_version: int = 0,
-        horizon: int | None = None,
-        curriculum: StartCurriculum | Mapping[str, Any] | None = None,
-        start_noise: float = 0.0,
-        max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-        render_mode: str | None = None,
-        render_size: tuple[int, int] = (640, 480),
         threads: bool = True,
+        settings: EnvSettings | None = None,
+        **kwargs: Any,
     ) -> None:
-        if dynamics not in DYNAMICS:
-            raise ValueError(f"unknown dynamics {dynamics!r}; known: {DYNAMICS}")
+        if scenario is not None:
+            kwargs["scenario"] = scenario
+        self.settings = s = EnvSettings.of(settings, kwargs, "GCMVectorEnv")
+        if s.scenario_generator is not None:
+            raise ValueError(
+                "GCMVectorEnv evaluates every fleet against one obstacle field, so it takes no "
+                "scenario_generator; use gymnasium.make_vec(..., vectorization_mode='sync')"
+            )
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
-        if max_episode_steps is not None and int(max_episode_steps) < 1:
-            raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps!r}")
+        check_render_mode(s.render_mode, self.metadata["render_modes"])
         modes = {
             "next_step": AutoresetMode.NEXT_STEP,
             "same_step": AutoresetMode.SAME_STEP,
@@ -150,43 +133,29 @@ class GCMVectorEnv(VectorEnv):
             raise ValueError(
                 f"autoreset_mode must be 'next_step' or 'same_step', got {autoreset_mode!r}"
             )
-        self.start_noise = check_start_noise(start_noise)
-        self.curriculum = resolve_curriculum(curriculum)
+        self.start_noise = s.start_noise
+        self.curriculum = s.make_curriculum()
         self.num_envs = b = int(num_envs)
-        self.scenario = resolve_scenario(scenario)
-        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
-        if task_version == 1 and horizon is None:
-            horizon = self.max_episode_steps
-        self.task_config = resolve_task_config(task_config, task_version, horizon)
+        self.scenario = resolve_scenario(s.scenario)
+        self.max_episode_steps = s.max_episode_steps
+        self.task_config = s.task_config
         h = self.task_config.horizon
         if h is not None and (self.max_episode_steps is None or self.max_episode_steps > h):
             logger.warn(
                 f"max_episode_steps={self.max_episode_steps} exceeds the task's horizon ({h}): "
                 "the v1 reward bound assumes episodes of at most horizon steps"
             )
-        self.render_mode = render_mode
-        self.render_size = (int(render_size[0]), int(render_size[1]))
+        self.render_mode = s.render_mode
+        self.render_size = s.render_size
         n = self.scenario.n_robots
-        kw = dict(dynamics_kwargs or {})
-        if dynamics == "kinematic3d":
-            if drive != "holonomic":
-                raise ValueError(f"drive={drive!r} applies to dynamics='planar' only")
-            self.dynamics = BatchedKinematic3D(
-                b, n, dt=dt, v_max=v_max, yaw_rate_max=yaw_rate_max, **kw
-            )
-        else:
-            self.dynamics = BatchedPlanar(
-                self.scenario, b, dt=dt, drive=drive, v_max=v_max, yaw_rate_max=yaw_rate_max, **kw
-            )
-        self.planar = dynamics == "planar"
-        self.world, self.task = make_world_task(
-            self.scenario, self.dynamics, self.task_config, v_max
-        )
+        self.dynamics = make_dynamics(self.scenario, s, num_fleets=b)
+        self.planar = s.dynamics == "planar"
+        self.world, self.task = make_world_task(self.scenario, self.dynamics, s)
         if threads:
             self.world.use_threads()
         self.metadata = {
             **self.metadata,
-            "render_fps": round(1.0 / float(dt)),
+            "render_fps": round(1.0 / s.dt),
             "autoreset_mode": mode,
         }
         self.autoreset_mode = mode
@@ -211,7 +180,7 @@ class GCMVectorEnv(VectorEnv):
     def _start_configs(self, mask: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
         """(B, N, 4) start configurations; rows where ``mask`` is set are freshly drawn (from
         ``start`` (B, N, 4) if given), each from its own generator as the single env draws
-        (:func:`~gcm_env.envs.common.draw_start`), the noise rounds checked in one batch."""
+        (:func:`~gcm_env.envs.starts.draw_start`), the noise rounds checked in one batch."""
         q0 = np.array(self.dynamics.q)
         rows = np.flatnonzero(mask)
         if len(rows) == 0:
@@ -295,13 +264,9 @@ class GCMVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != b:
                 raise ValueError(f"seed has {len(seeds)} entries, expected num_envs={b}")
-        options = dict(options or {})
-        mask = options.pop("reset_mask", None)
-        start = options.pop("start", None)
-        if options:
-            logger.warn(
-                f"ignoring unknown reset options {sorted(options)}; known: ['reset_mask', 'start']"
-            )
+        options = check_reset_options(options, ("reset_mask", "start"))
+        mask = options.get("reset_mask")
+        start = options.get("start")
         if start is not None:
             start = self._check_starts(start)
         if mask is None:
@@ -322,7 +287,7 @@ class GCMVectorEnv(VectorEnv):
         return self.task.observe(state), self._infos(state)
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-        a = np.asarray(actions, dtype=np.float64)
+        a = real_array(actions, "actions")
         if a.shape == self.action_space.shape:
             a = a.reshape(self._action_shape)
         elif a.shape != self._action_shape:

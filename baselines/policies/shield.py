@@ -1,0 +1,70 @@
+"""A safety shield around any fleet policy (``gcm evaluate POLICY --shield``).
+
+:class:`Shield` wraps a policy of the :mod:`baselines.data.evaluate` protocol (the planner
+expert, a controller, a learned network): each step it predicts the fleet under the policy's
+action with the bounded-acceleration model of the env's dynamics (the
+:class:`~baselines.policies.controllers.SafetyFilter` that :class:`PredictiveField` uses) and
+keeps the action unless the prediction breaks a hard requirement (obstacle, robot, bounds) or
+falls below ``lambda2_min``; then it takes the filter's choice. It counts the steps it replaced
+(``interventions``), so a bad policy cannot hide behind it: ``gcm evaluate`` reports the count
+per episode and the rate over all steps (the standard safe-learning pattern, a learned policy
+plus a filter; Alshiekh et al., "Safe Reinforcement Learning via Shielding", AAAI 2018).
+
+The shield reads the fleet's true state from ``env.unwrapped.sim`` (privileged, like the
+controllers); its randomness (the filter's candidates) comes from the episode's seed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from baselines.policies.controllers import SafetyFilter
+from gcm_env.connectivity import GCMModel
+
+__all__ = ["Shield"]
+
+
+class Shield:
+    """``policy`` behind the safety filter; counts the steps where the filter replaced it.
+
+    Args:
+        policy: any object with ``reset(env, seed)`` and ``act(obs) -> action``.
+        horizon, candidates, sigma: the :class:`SafetyFilter`'s settings.
+
+    Attributes:
+        interventions: steps of the current episode whose action the filter replaced.
+        steps: steps of the current episode.
+    """
+
+    def __init__(
+        self, policy: Any, *, horizon: int = 8, candidates: int = 64, sigma: float = 0.8
+    ) -> None:
+        self.policy = policy
+        self.filter = SafetyFilter(horizon, candidates, sigma)
+        inner = getattr(policy, "name", type(policy).__name__)
+        self.name = f"{inner} + shield"
+        self.interventions = 0
+        self.steps = 0
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Reset the policy, then attach the filter to the env just reset."""
+        self.policy.reset(env, seed)
+        self._sim = sim = env.unwrapped.sim
+        self.filter.reset(sim, GCMModel.from_scenario(sim.scenario), seed)
+        self.interventions = 0
+        self.steps = 0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The policy's action, unchanged where predicted safe, else the filter's choice."""
+        action = self.policy.act(obs)
+        self.steps += 1
+        # the prediction sees what the env applies: the action clipped to the action box
+        command = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        command = command.reshape(self._sim.n_robots, -1)
+        chosen, replaced = self.filter.filter(command)
+        if not replaced:
+            return action
+        self.interventions += 1
+        return chosen.astype(np.float32).reshape(-1)

@@ -1,0 +1,198 @@
+"""The per-fleet-size table of docs/learning.md ("One policy for any fleet size"), regenerated
+from ``models/`` with the current code.
+
+Each row is one policy, evaluated by :func:`baselines.data.evaluate.evaluate` (the ``gcm
+evaluate`` protocol) on ``gcm_env/RandomForest-v1`` with ``start_noise=0.1`` and
+``generator_kwargs={n_robots: N}`` for every fleet size N, on the same seeds:
+
+* ``expert``: the planner expert; ``teacher``: the ``predictive-field`` controller;
+* ``deepsets``: ``models/bc_mpc_per_robot_randomforest_ring_r16`` (the per-robot network with
+  pooled neighbour slots, trained on 4 robots);
+* ``graph``: ``models/graph_bc_randomforest`` (the graph policy, mixed fleets), and
+  ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
+* ``local``: ``models/graph_bc_randomforest_local`` (the fully local variant, trained and run
+  with ``task_config.local_only``).
+
+A saved policy runs with the ``task_config`` it was trained with (its ``meta.env_kwargs``); the
+privileged rows take the graph policy's. Every result is written to ``OUT/n{N}/{row}.json``
+(the ``gcm evaluate --json`` document) and skipped on a rerun with the same seeds, so an
+interrupted run resumes. The Markdown tables go to stdout and ``OUT/table.md``, headed by the
+commit the code ran at (``+ uncommitted changes`` when the tree differs from it) and the load::
+
+    PYTHONPATH=. .venv/bin/python benchmarks/learning_tables.py --seeds 2000000-2000099 \\
+        --sizes 3,4,6,8,10 --out out/learning_tables
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
+
+from benchmarks.common import command_line, write_json  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV_ID = "gcm_env/RandomForest-v1"
+GRAPH = "models/graph_bc_randomforest"
+#: row name -> (policy spec, shielded)
+ROWS: dict[str, tuple[str, bool]] = {
+    "expert": ("expert", False),
+    "teacher": ("predictive-field", False),
+    "deepsets": ("models/bc_mpc_per_robot_randomforest_ring_r16", False),
+    "graph": (GRAPH, False),
+    "graph+shield": (GRAPH, True),
+    "local": ("models/graph_bc_randomforest_local", False),
+}
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"A-B"`` (inclusive) or ``"A,B,C"``; one clear error otherwise."""
+    try:
+        if "-" in text:
+            a, b = (int(v) for v in text.split("-"))
+            seeds = list(range(a, b + 1))
+        else:
+            seeds = [int(v) for v in text.split(",")]
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise SystemExit(f"learning_tables: --seeds must be A-B or A,B,...; got {text!r}")
+    return seeds
+
+
+def commit() -> str:
+    """The commit the code runs at, ``+ uncommitted changes`` when the tree differs from it."""
+
+    def git(*args: str) -> str:
+        done = subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True)
+        return done.stdout.strip() if done.returncode == 0 else ""
+
+    head = git("rev-parse", "--short=12", "HEAD") or "unknown"
+    dirty = git("status", "--porcelain", "--untracked-files=no")
+    return head + (" + uncommitted changes" if dirty else "")
+
+
+def policy_task_config(spec: str) -> dict[str, Any]:
+    """The ``task_config`` a saved policy was trained with (``{}`` for a named policy)."""
+    path = ROOT / spec
+    if not path.exists():
+        return {}
+    from baselines.policies.policy_nets import load_policy_file
+
+    _, meta = load_policy_file(path / "policy.pt" if path.is_dir() else path)
+    return dict((meta.get("env_kwargs") or {}).get("task_config") or {})
+
+
+def env_kwargs_for(spec: str, n: int, fallback: dict[str, Any]) -> dict[str, Any]:
+    """``gymnasium.make`` kwargs of one row at fleet size ``n``."""
+    task = policy_task_config(spec) or fallback
+    kwargs: dict[str, Any] = {"start_noise": 0.1, "generator_kwargs": {"n_robots": n}}
+    if task:
+        kwargs["task_config"] = task
+    return kwargs
+
+
+def run_row(name: str, n: int, seeds: list[int], out: Path, fallback: dict) -> dict | None:
+    """The evaluation document of one row and fleet size (from ``out`` if already there)."""
+    from baselines.data.evaluate import evaluate
+
+    spec, shielded = ROWS[name]
+    path = out / f"n{n}" / f"{name.replace('+', '_')}.json"
+    if path.is_file():
+        doc = json.loads(path.read_text())
+        if [r["seed"] for r in doc["episodes"]] == seeds:
+            return doc
+    if spec.startswith("models/") and not (ROOT / spec).exists():
+        print(f"learning_tables: {spec} is missing, row {name!r} left out", file=sys.stderr)
+        return None
+    kwargs = env_kwargs_for(spec, n, fallback)
+    target = str(ROOT / spec) if spec.startswith("models/") else spec
+    doc = evaluate(target, ENV_ID, seeds, kwargs, shield=shielded)
+    doc["row"] = name
+    write_json(path, doc)
+    return doc
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def table(n: int, docs: dict[str, dict]) -> str:
+    """The Markdown table of one fleet size."""
+    expert = docs.get("expert")
+    expert_ms = expert["summary"]["compute_s_median"] * 1e3 if expert else None
+    lines = [
+        f"**{n} robots**" + (" (never trained on)" if n not in (3, 4, 6, 8) else ""),
+        "",
+        "| policy | episodes | success [95 % CI] | violations (by cause) | shield acts, % of "
+        "steps | compute / episode, ms (median) | of the expert's |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, doc in docs.items():
+        s = doc["summary"]
+        lo, hi = s["success_ci95"]
+        causes = ", ".join(f"{k} {v}" for k, v in s["violations_by_cause"].items()) or "-"
+        ms = s["compute_s_median"] * 1e3
+        share = f"1/{expert_ms / ms:.0f}" if expert_ms and ms > 0 and name != "expert" else "-"
+        shield = f"{100 * s['shield_rate']:.1f}" if "shield_rate" in s else "-"
+        lines.append(
+            f"| {name} (`{ROWS[name][0]}`) | {s['episodes']} | {_pct(s['success_rate'])} "
+            f"[{_pct(lo)}, {_pct(hi)}] | {_pct(s['violation_rate'])} ({causes}) | {shield} "
+            f"| {ms:.1f} | {share} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", default="2000000-2000099", help="A-B (inclusive) or A,B,...")
+    p.add_argument("--sizes", default="3,4,6,8,10", help="fleet sizes, comma-separated")
+    p.add_argument("--rows", default=",".join(ROWS), help=f"rows, from {', '.join(ROWS)}")
+    p.add_argument("--out", default="out/learning_tables", help="folder of the results")
+    args = p.parse_args(argv)
+    seeds = parse_seeds(args.seeds)
+    try:
+        sizes = [int(v) for v in args.sizes.split(",")]
+    except ValueError:
+        raise SystemExit(f"learning_tables: --sizes must be integers, got {args.sizes!r}") from None
+    rows = [r.strip() for r in args.rows.split(",")]
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown or any(n < 2 for n in sizes):
+        raise SystemExit(
+            f"learning_tables: unknown rows {unknown} (known: {list(ROWS)}) or a fleet size < 2"
+            f" in {sizes}"
+        )
+    out = Path(args.out)
+    fallback = policy_task_config(GRAPH) or {"rays": "ring"}
+    head = commit()
+    load0 = os.getloadavg()[0]
+    sections = []
+    for n in sizes:
+        docs = {}
+        for name in rows:
+            doc = run_row(name, n, seeds, out, fallback)
+            if doc is not None:
+                docs[name] = doc
+                s = doc["summary"]
+                print(f"n={n} {name}: success {s['success_rate']:.2f}", file=sys.stderr)
+        sections.append(table(n, docs))
+    text = (
+        f"Commit {head}; {len(seeds)} seeds ({args.seeds}), `{ENV_ID}`, `start_noise=0.1`; load "
+        f"{load0:.1f} at start, {os.getloadavg()[0]:.1f} at end.\n"
+        f"`{command_line('learning_tables.py', argv)}`\n\n" + "\n\n".join(sections) + "\n"
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    from gcm_env.atomic import atomic_write_text
+
+    atomic_write_text(out / "table.md", text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,125 @@
+"""BenchMARL tasks (gcm_env.benchmarl), the PettingZoo path and a small MAPPO run."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("benchmarl")
+
+from gcm_env.benchmarl import GcmTask, GcmTaskClass, pettingzoo_torchrl_env  # noqa: E402
+from gcm_env.torchrl_adapter import GcmTorchEnv  # noqa: E402
+
+
+def test_every_member_loads_its_yaml_like_benchmarl_tasks():
+    from benchmarl.environments import task_config_registry
+
+    for member in GcmTask:
+        task = member.get_from_yaml()
+        assert isinstance(task, GcmTaskClass)
+        assert task.config["env_id"].endswith("-v1")
+        assert task.max_steps(None) >= 1
+        assert task_config_registry[f"gcm/{member.name.lower()}"] is member
+    assert GcmTask.ACADEMIC.get_from_yaml().config["env_kwargs"]["curriculum"] == {
+        "difficulty": 0.0
+    }
+
+
+def test_bad_task_files_name_the_file_and_key(tmp_path):
+    bad = tmp_path / "t.yaml"
+    bad.write_text("env_id: gcm_env/Open-v1\nmax_steps: 10\nn_agents: 3\n")
+    with pytest.raises(ValueError, match=r"t\.yaml: unknown keys \['n_agents'\]"):
+        GcmTask.OPEN.get_from_yaml(str(bad))
+    bad.write_text("env_id: gcm_env/Nope-v1\nmax_steps: 10\n")
+    with pytest.raises(ValueError, match=r"t\.yaml: env_id: not a registered"):
+        GcmTask.OPEN.get_from_yaml(str(bad))
+    bad.write_text("env_id: gcm_env/Open-v1\nmax_steps: 0\n")
+    with pytest.raises(ValueError, match=r"t\.yaml: max_steps: must be an integer >= 1"):
+        GcmTask.OPEN.get_from_yaml(str(bad))
+
+
+def test_pettingzoo_path_gives_the_native_episodes():
+    """TorchRL's PettingZooWrapper over gcm_env.parallel_env and the native TorchRL env: the
+    same seed and actions give the same observations, rewards and ends, across a reset."""
+    from torchrl.envs.utils import check_env_specs
+
+    pz = pettingzoo_torchrl_env("gcm_env/Open-v1", max_steps=8, start_noise=0.1)
+    check_env_specs(pz)
+    native = GcmTorchEnv("gcm_env/Open-v1", 1, max_episode_steps=8, horizon=8, start_noise=0.1)
+    pz.set_seed(3)
+    native.set_seed(3)
+    a, b = pz.reset(), native.reset()
+    g = torch.Generator().manual_seed(0)
+    ends = 0
+    for _ in range(12):
+        act = torch.rand((4, 4), generator=g) * 2 - 1
+        a["agents", "action"] = act
+        b["agents", "action"] = act[None]
+        sa, a = pz.step_and_maybe_reset(a)
+        sb, b = native.step_and_maybe_reset(b)
+        for key in [("agents", "observation"), ("agents", "reward"), "state", "done"]:
+            assert torch.equal(sa["next", key], sb["next", key][0]), key
+        for key in ("is_success", "cost"):
+            assert torch.equal(
+                sa["next", "agents", "info", key], sb["next", "agents", "info", key][0]
+            )
+        ends += int(sa["next", "done"])
+    assert ends == 1
+    assert torch.equal(a["agents", "observation"], b["agents", "observation"][0])
+
+
+def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_path):
+    """A tiny BenchMARL MAPPO run on OPEN (train/marl.py): the curve, and an exported actor
+    that gives BenchMARL's deterministic actions and runs under gcm evaluate."""
+    from baselines.data.evaluate import evaluate
+    from train.marl import Args, train_one
+
+    args = Args(
+        task="open",
+        frames=1200,
+        frames_per_batch=600,
+        n_envs=6,
+        minibatch=300,
+        epochs=1,
+        max_steps=30,
+        eval_every=600,
+        eval_episodes=2,
+        out=str(tmp_path / "mappo_open"),
+    )
+    result = train_one(args)  # export_actor raises if the export differs from the policy
+    assert result["frames"] == 1200
+    curve = json.loads((tmp_path / "mappo_open" / "curve.json").read_text())["curve"]
+    assert [p["env_steps"] for p in curve] == [600, 1200]
+    assert all(0.0 <= p["success_rate"] <= 1.0 and p["episodes"] == 2 for p in curve)
+    report = evaluate(str(tmp_path / "mappo_open"), "gcm_env/Open-v1", seeds=[2_000_000])
+    assert len(report["episodes"]) == 1 and report["episodes"][0]["steps"] >= 1
+
+
+def test_benchmarl_command_line_runs_mappo_on_our_task(tmp_path):
+    """``python -m gcm_env.benchmarl.run algorithm=mappo task=gcm/open`` (BenchMARL's hydra
+    entry point), on a tiny budget."""
+    import subprocess
+    import sys
+
+    overrides = [
+        "algorithm=mappo",
+        "task=gcm/open",
+        "task.max_steps=30",
+        "experiment.max_n_frames=1200",
+        "experiment.on_policy_collected_frames_per_batch=600",
+        "experiment.on_policy_n_envs_per_worker=6",
+        "experiment.on_policy_minibatch_size=300",
+        "experiment.on_policy_n_minibatch_iters=1",
+        "experiment.evaluation=false",
+        "experiment.loggers=[csv]",
+        "experiment.render=false",
+        f"experiment.save_folder={tmp_path}",
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+    ]
+    cmd = [sys.executable, "-m", "gcm_env.benchmarl.run", *overrides]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "Task: gcm/open" in out.stdout
+    assert list(tmp_path.glob("mappo_open_mlp_*"))

@@ -1,0 +1,171 @@
+"""The graph policy (message passing over the communication graph) and the fully local
+observation (``TaskConfig.local_only``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from baselines.policies.graph_net import SLOT, GraphPolicy  # noqa: E402
+from baselines.policies.policy_nets import (  # noqa: E402
+    NEIGHBOUR_SLOT,
+    load_policy_file,
+    save_policy_file,
+)
+from gcm_env.envs.gym_env import GCMEnv  # noqa: E402
+from gcm_env.scenario import load_scenario  # noqa: E402
+
+OWN = 7
+
+
+def fleet(n: int, links: set[tuple[int, int]], seed: int = 0) -> torch.Tensor:
+    """Per-robot observations (n, OWN + 5 (n - 1)) of a fleet whose graph has ``links``."""
+    g = torch.Generator().manual_seed(seed)
+    x = torch.zeros(n, OWN + SLOT * (n - 1))
+    x[:, :OWN] = torch.rand(n, OWN, generator=g) * 2 - 1
+    for i in range(n):
+        for j in range(n):
+            if i != j and ((i, j) in links or (j, i) in links):
+                k = j if j < i else j - 1  # slots in index order, robot i itself skipped
+                slot = OWN + SLOT * k
+                x[i, slot : slot + 3] = torch.rand(3, generator=g) - 0.5
+                x[i, slot + 3] = 0.5
+                x[i, slot + 4] = 1.0
+    return x
+
+
+def chain(n: int) -> set[tuple[int, int]]:
+    return {(i, i + 1) for i in range(n - 1)}
+
+
+def test_slot_length_is_the_observation_slot():
+    assert SLOT == NEIGHBOUR_SLOT
+
+
+def test_one_set_of_weights_runs_on_any_fleet_size():
+    torch.manual_seed(0)
+    net = GraphPolicy(OWN, 4, (16,), rounds=2)
+    for n in (1, 2, 3, 6, 10):
+        out = net(fleet(n, chain(n)))
+        assert out.shape == (n, 4) and torch.all(out.abs() <= 1.0)
+    batch = torch.stack([fleet(5, chain(5), seed=s) for s in range(3)])
+    np.testing.assert_allclose(net(batch)[1].detach(), net(batch[1]).detach(), atol=1e-6)
+    with pytest.raises(ValueError, match="do not fit"):
+        net(torch.zeros(3, OWN + SLOT))
+
+
+def test_relabelling_the_robots_permutes_the_actions():
+    torch.manual_seed(1)
+    net = GraphPolicy(OWN, 3, (16,), rounds=2)
+    n, links = 4, {(0, 1), (1, 2), (2, 3), (0, 3)}
+    x = fleet(n, links)
+    perm = [2, 0, 3, 1]  # new robot a is old robot perm[a]
+    y = torch.zeros_like(x)
+    for a in range(n):
+        y[a, :OWN] = x[perm[a], :OWN]
+        for b in range(n):
+            if a == b:
+                continue
+            i, j = perm[a], perm[b]
+            src = OWN + SLOT * (j if j < i else j - 1)
+            dst = OWN + SLOT * (b if b < a else b - 1)
+            y[a, dst : dst + SLOT] = x[i, src : src + SLOT]
+    np.testing.assert_allclose(net(y).detach(), net(x)[perm].detach(), atol=1e-5)
+
+
+@pytest.mark.parametrize("rounds", [1, 2, 3])
+def test_information_travels_one_hop_per_round(rounds):
+    """On the chain 0-1-2-3, robot 0's action depends on robot k's own features iff k <= K."""
+    torch.manual_seed(2)
+    net = GraphPolicy(OWN, 2, (16,), rounds=rounds)
+    x = fleet(4, chain(4))
+    for k in (1, 2, 3):
+        moved = x.clone()
+        moved[k, :OWN] += 0.5
+        changed = not torch.equal(net(moved)[0], net(x)[0])
+        assert changed == (k <= rounds), (k, rounds)
+
+
+def test_robots_out_of_range_pass_nothing():
+    torch.manual_seed(3)
+    net = GraphPolicy(OWN, 2, (16,), rounds=2)
+    x = fleet(3, {(0, 1)})  # robot 2 isolated
+    moved = x.clone()
+    moved[2, :OWN] -= 0.7
+    np.testing.assert_allclose(net(moved)[:2].detach(), net(x)[:2].detach(), atol=1e-7)
+
+
+def test_policy_file_round_trip(tmp_path):
+    torch.manual_seed(4)
+    net = GraphPolicy(OWN, 4, (8,), rounds=3)
+    save_policy_file(tmp_path / "policy.pt", net, {"view": "graph", "method": "test"})
+    back, meta = load_policy_file(tmp_path / "policy.pt")
+    assert isinstance(back, GraphPolicy) and meta["config"]["rounds"] == 3
+    x = fleet(6, chain(6))
+    np.testing.assert_array_equal(back(x).detach(), net(x).detach())
+
+
+# ----------------------------------------------------------------------------- local_only
+
+
+def _agents(q: np.ndarray, local_only: bool) -> tuple[np.ndarray, float, GCMEnv]:
+    env = GCMEnv("open", task_config={"local_only": local_only})
+    env.reset(seed=0)
+    sim = env.sim
+    sim.state = sim.world.reset(np.asarray(q, dtype=np.float64))
+    return sim.task.observe_agents(sim.state), float(sim.state.lambda2), env
+
+
+def test_local_only_drops_the_global_lambda2():
+    q = np.array(load_scenario("open").start)
+    full, lam, env_full = _agents(q, False)
+    local, _, env_local = _agents(q, True)
+    names = [k for k, _ in env_local.sim.task.agent_obs_layout]
+    assert "lambda2" not in names and "lambda2" in [
+        k for k, _ in env_full.sim.task.agent_obs_layout
+    ]
+    assert env_local.sim.task.agent_obs_dim == env_full.sim.task.agent_obs_dim - 1
+    col = sum(k for name, k in env_full.sim.task.agent_obs_layout[:6])  # the lambda2 column
+    assert full[0, col] == pytest.approx(lam / len(q))
+    np.testing.assert_array_equal(np.delete(full, col, axis=1), local)
+    with pytest.raises(ValueError, match="local_only"):
+        GCMEnv("open", task_config={"local_only": "yes"})
+
+
+def test_a_robot_cannot_tell_a_far_fleet_change_without_lambda2():
+    """Moving a robot that robot 0 does not sense changes lambda2 and the full observation of
+    robot 0, but not its local one."""
+    q = np.array(load_scenario("open").start)
+    d = load_scenario("open").gcm.D
+    far = q.copy()
+    far[-1, :2] += [2.0, 0.0]  # farther from the others
+    p0 = q[0, :3]
+    for qq in (q, far):  # robot 0 senses the moved robot neither before nor after
+        assert np.linalg.norm(qq[-1, :3] - p0) >= d
+    full_a, lam_a, _ = _agents(q, False)
+    full_b, lam_b, _ = _agents(far, False)
+    local_a, _, _ = _agents(q, True)
+    local_b, _, _ = _agents(far, True)
+    assert lam_a != pytest.approx(lam_b)
+    assert not np.array_equal(full_a[0], full_b[0])
+    np.testing.assert_array_equal(local_a[0], local_b[0])
+
+
+def test_a_local_policy_refuses_the_global_observation(tmp_path):
+    """A graph policy trained with local_only reads one feature fewer than the global task
+    gives: gcm evaluate's SavedPolicy says so instead of running on shifted inputs."""
+    from baselines.data.evaluate import SavedPolicy
+
+    _, _, env = _agents(np.array(load_scenario("open").start), True)
+    task = env.sim.task
+    own = task.agent_obs_dim - NEIGHBOUR_SLOT * (task.n_robots - 1)
+    net = GraphPolicy(own, env.sim.dynamics.action_dim, (8,), rounds=2)
+    save_policy_file(tmp_path / "policy.pt", net, {"view": "graph", "method": "t"})
+    policy = SavedPolicy(tmp_path)
+    policy.reset(env)  # the local env: accepted
+    assert policy.act(None).shape == (task.n_robots * env.sim.dynamics.action_dim,)
+    _, _, full = _agents(np.array(load_scenario("open").start), False)
+    with pytest.raises(ValueError, match="observation features"):
+        policy.reset(full)

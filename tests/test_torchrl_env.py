@@ -1,0 +1,127 @@
+"""The TorchRL env over the native vector env (gcm_env.torchrl_env, gcm_env.torchrl_adapter)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+
+import gymnasium as gym  # noqa: E402
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+import gcm_env  # noqa: E402
+from gcm_env.torchrl_adapter import GcmTorchEnv  # noqa: E402
+
+ENV_KW = {"max_episode_steps": 6, "horizon": 6, "start_noise": 0.1}
+
+
+def _actions(steps: int, b: int, n: int, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.rand((steps, b, n, 4), generator=g) * 2 - 1
+
+
+def _run(env: GcmTorchEnv, actions: torch.Tensor):
+    """Step with the given actions, resetting finished fleets as the collectors do."""
+    td = env.reset()
+    out = []
+    for a in actions:
+        td["agents", "action"] = a
+        step, td = env.step_and_maybe_reset(td)
+        out.append(step["next"].clone())
+    return torch.stack(out)
+
+
+def test_specs_pass_torchrl_check_and_have_the_marl_layout():
+    env = gcm_env.torchrl_env("gcm_env/Open-v1", 3, seed=0)
+    check_env_specs(env)
+    assert env.batch_size == torch.Size([3])
+    assert env.group_map == {"agents": ["robot_0", "robot_1", "robot_2", "robot_3"]}
+    obs = env.observation_spec
+    assert obs["agents", "observation"].shape == (3, 4, env.vec.task.agent_obs_dim)
+    assert obs["state"].shape == (3, env.vec.task.obs_dim)
+    assert env.action_spec["agents", "action"].shape == (3, 4, 4)
+    assert env.reward_spec["agents", "reward"].shape == (3, 4, 1)
+    for key in ("done", "terminated", "truncated"):
+        assert env.done_spec[key].shape == (3, 1)
+        assert env.done_spec["agents", key].shape == (3, 4, 1)
+
+
+def test_seeding_is_deterministic():
+    acts = _actions(14, 2, 4)
+    runs = []
+    for _ in range(2):
+        env = GcmTorchEnv("gcm_env/Open-v1", 2, **ENV_KW)
+        env.set_seed(7)
+        runs.append(_run(env, acts))
+    assert (runs[0] == runs[1]).all()
+    env = GcmTorchEnv("gcm_env/Open-v1", 2, **ENV_KW)
+    env.set_seed(8)
+    other = _run(env, acts)
+    assert not torch.equal(other["agents", "observation"], runs[0]["agents", "observation"])
+
+
+def test_rollout_matches_the_vector_env_across_episode_ends():
+    """Same seed, same actions: the TorchRL env's entries are the vector env's (with the
+    vector env's own next-step autoreset standing in for TorchRL's reset of finished fleets)."""
+    b, steps = 2, 14
+    acts = _actions(steps, b, 4, seed=1)
+    env = GcmTorchEnv("gcm_env/Open-v1", b, **ENV_KW)
+    env.set_seed(3)
+    got = _run(env, acts)
+    vec = gym.make_vec(
+        "gcm_env/Open-v1", num_envs=b, vectorization_mode="vector_entry_point", **ENV_KW
+    )
+    vec.reset(seed=3)
+    vec.reset()  # set_seed's reset, then the rollout's
+    t = 0
+    for k in range(steps):
+        central, reward, term, trunc, info = vec.step(acts[k].numpy())
+        per_robot = vec.task.observe_agents(vec._state)
+        row = got[t]
+        np.testing.assert_array_equal(row["state"].numpy(), central)
+        np.testing.assert_array_equal(row["agents", "observation"].numpy(), per_robot)
+        np.testing.assert_allclose(row["agents", "reward"][:, 0, 0].numpy(), reward, rtol=1e-6)
+        np.testing.assert_array_equal(row["terminated"][:, 0].numpy(), term)
+        np.testing.assert_array_equal(row["truncated"][:, 0].numpy(), trunc)
+        np.testing.assert_array_equal(row["agents", "info", "is_success"][:, 0, 0].numpy(), 0.0)
+        t += 1
+        if (term | trunc).any():
+            # The vector env resets on its next step and ignores that action; TorchRL resets at
+            # once. Reset the finished fleets the same way and compare from there on.
+            vec.reset(options={"reset_mask": term | trunc})
+    assert got["truncated"].any(), "the budget must cross an episode end"
+
+
+def test_only_native_vector_ids_and_torch_loads_lazily():
+    with pytest.raises(ValueError, match="RandomForest-v1 has no native vector env"):
+        GcmTorchEnv("gcm_env/RandomForest-v1", 2)
+    with pytest.raises(ValueError, match="num_envs must be >= 1"):
+        GcmTorchEnv("gcm_env/Open-v1", 0)
+    code = "import sys, gcm_env; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_a_partial_reset_redraws_only_the_masked_fleets_from_their_own_generators():
+    env = GcmTorchEnv("gcm_env/Open-v1", 2, **ENV_KW)
+    env.set_seed(4)
+    td = env.reset()
+    td["agents", "action"] = torch.full((2, 4, 4), 0.5)
+    _, td = env.step_and_maybe_reset(td)
+    before = td["agents", "observation"].clone()
+    td.set("_reset", torch.tensor([[True], [False]]))  # as the collectors pass it
+    out = env.reset(td)
+    obs = out["agents", "observation"]
+    assert torch.equal(obs[1], before[1])  # fleet 1 untouched
+    single = gym.make("gcm_env/Open-v1", **ENV_KW)
+    single.reset(seed=4)  # set_seed's reset, then the rollout's and the partial one
+    single.reset()
+    single.reset()
+    sim = single.unwrapped.sim
+    np.testing.assert_array_equal(obs[0].numpy(), sim.task.observe_agents(sim.state))
+    assert not out["done"].any() and not out["agents", "done"].any()
