@@ -16,8 +16,9 @@ evaluate`` protocol) on ``gcm_env/RandomForest-v1`` with ``start_noise=0.1`` and
 A saved policy runs with the ``task_config`` it was trained with (its ``meta.env_kwargs``); the
 privileged rows take the graph policy's. Every result is written to ``OUT/n{N}/{row}.json``
 (the ``gcm evaluate --json`` document) and skipped on a rerun with the same seeds, so an
-interrupted run resumes. The Markdown tables go to stdout and ``OUT/table.md``, headed by the
-commit the code ran at (``+ uncommitted changes`` when the tree differs from it) and the load::
+interrupted run resumes (``--cached`` only tabulates what is there). The Markdown tables go to
+stdout and ``OUT/table.md``, headed by the commit the code ran at (``+ uncommitted changes``
+when the tree differs from it) and the load::
 
     PYTHONPATH=. .venv/bin/python benchmarks/learning_tables.py --seeds 2000000-2000099 \\
         --sizes 3,4,6,8,10 --out out/learning_tables
@@ -98,8 +99,11 @@ def env_kwargs_for(spec: str, n: int, fallback: dict[str, Any]) -> dict[str, Any
     return kwargs
 
 
-def run_row(name: str, n: int, seeds: list[int], out: Path, fallback: dict) -> dict | None:
-    """The evaluation document of one row and fleet size (from ``out`` if already there)."""
+def run_row(
+    name: str, n: int, seeds: list[int], out: Path, fallback: dict, cached: bool = False
+) -> dict | None:
+    """The evaluation document of one row and fleet size (from ``out`` if already there; with
+    ``cached``, None when it is not)."""
     from baselines.data.evaluate import evaluate
 
     spec, shielded = ROWS[name]
@@ -108,6 +112,8 @@ def run_row(name: str, n: int, seeds: list[int], out: Path, fallback: dict) -> d
         doc = json.loads(path.read_text())
         if [r["seed"] for r in doc["episodes"]] == seeds:
             return doc
+    if cached:
+        return None
     if spec.startswith("models/") and not (ROOT / spec).exists():
         print(f"learning_tables: {spec} is missing, row {name!r} left out", file=sys.stderr)
         return None
@@ -134,12 +140,16 @@ def table(n: int, docs: dict[str, dict]) -> str:
         "steps | compute / episode, ms (median) | of the expert's |",
         "|---|---|---|---|---|---|---|",
     ]
+    if not docs:
+        lines.append("| (no row evaluated at this size) | | | | | | |")
     for name, doc in docs.items():
         s = doc["summary"]
         lo, hi = s["success_ci95"]
         causes = ", ".join(f"{k} {v}" for k, v in s["violations_by_cause"].items()) or "-"
         ms = s["compute_s_median"] * 1e3
-        share = f"1/{expert_ms / ms:.0f}" if expert_ms and ms > 0 and name != "expert" else "-"
+        share = "-"
+        if expert_ms and ms > 0 and name != "expert":  # 1/k when cheaper, k x when dearer
+            share = f"1/{expert_ms / ms:.0f}" if ms <= expert_ms else f"{ms / expert_ms:.1f} x"
         shield = f"{100 * s['shield_rate']:.1f}" if "shield_rate" in s else "-"
         lines.append(
             f"| {name} (`{ROWS[name][0]}`) | {s['episodes']} | {_pct(s['success_rate'])} "
@@ -155,6 +165,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--sizes", default="3,4,6,8,10", help="fleet sizes, comma-separated")
     p.add_argument("--rows", default=",".join(ROWS), help=f"rows, from {', '.join(ROWS)}")
     p.add_argument("--out", default="out/learning_tables", help="folder of the results")
+    p.add_argument(
+        "--cached", action="store_true", help="only tabulate the results already in --out"
+    )
     args = p.parse_args(argv)
     seeds = parse_seeds(args.seeds)
     try:
@@ -176,7 +189,7 @@ def main(argv: list[str] | None = None) -> None:
     for n in sizes:
         docs = {}
         for name in rows:
-            doc = run_row(name, n, seeds, out, fallback)
+            doc = run_row(name, n, seeds, out, fallback, args.cached)
             if doc is not None:
                 docs[name] = doc
                 s = doc["summary"]

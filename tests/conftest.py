@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
+import os
+
+# One torch / OpenMP thread in tests: with two, torch's OpenMP workers spin against any other
+# busy process and a small MAPPO smoke run went from 14 s to 197 s on a loaded 2-core machine.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 import pytest
 
 from gcm_env.scenario import Box, Cylinder, Sphere, list_scenarios, load_scenario

@@ -90,7 +90,7 @@ def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_
     )
     result = train_one(args)  # export_actor raises if the export differs from the policy
     assert result["frames"] == 1200
-    curve = json.loads((tmp_path / "mappo_open" / "curve.json").read_text())["curve"]
+    curve = json.loads((tmp_path / "mappo_open" / "curve.json").read_text())
     assert [p["env_steps"] for p in curve] == [600, 1200]
     assert all(0.0 <= p["success_rate"] <= 1.0 and p["episodes"] == 2 for p in curve)
     report = evaluate(str(tmp_path / "mappo_open"), "gcm_env/Open-v1", seeds=[2_000_000])

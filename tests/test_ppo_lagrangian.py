@@ -41,7 +41,7 @@ def test_a_tiny_lagrangian_run_keeps_the_multiplier_and_exports_for_gcm_evaluate
         out=str(out),
     )
     result = train(args)
-    curve = json.loads((out / "curve.json").read_text())["curve"]
+    curve = json.loads((out / "curve.json").read_text())
     assert [p["env_steps"] for p in curve] == [128, 256]
     assert result["env_steps"] == 256
     assert all(p["lam"] >= 0.5 for p in curve)  # cost_limit 0: the multiplier never falls

@@ -138,8 +138,7 @@ class GcmCallback(Callback):
         point = {"env_steps": int(self.experiment.total_frames), **_episode_stats(rollouts)}
         point["wall_s"] = round(time.time() - self.start, 1)
         self.curve.append(point)
-        doc = {"args": dataclasses.asdict(self.args), "curve": self.curve}
-        write_json(Path(self.args.out) / "curve.json", doc)
+        write_json(Path(self.args.out) / "curve.json", self.curve)  # as train/ppo.py's
         print(f"eval at {point['env_steps']} frames: {point}", flush=True)
 
 

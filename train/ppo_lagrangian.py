@@ -189,7 +189,8 @@ def train(args: Args) -> dict:
         adv_r, ret_r = gae(buf["rew"], buf["vr"], nvr, buf["done"], args.gamma, args.gae_lambda)
         adv_c, ret_c = gae(buf["cost"], buf["vc"], nvc, buf["done"], args.gamma, args.gae_lambda)
         if args.lagrangian and ended["cost"]:
-            lam = max(0.0, lam + args.lagrangian_lr * (np.mean(ended["cost"]) - args.cost_limit))
+            step = args.lagrangian_lr * (float(np.mean(ended["cost"])) - args.cost_limit)
+            lam = max(0.0, lam + step)
         flat = {
             "obs": obs_buf.reshape(-1, obs_dim),
             "act": act_buf.reshape(-1, act_dim),
@@ -239,7 +240,7 @@ def train(args: Args) -> dict:
     save_policy_file(
         out / "policy.pt", agent.export(args.hidden), {**meta, "command": command_line()}
     )
-    write_json(out / "curve.json", {"args": dataclasses.asdict(args), "curve": curve})
+    write_json(out / "curve.json", curve)  # as train/ppo.py's: a list of points
     return {"env_steps": steps, "final": curve[-1], "policy": str(out / "policy.pt")}
 
 

@@ -59,6 +59,14 @@ motion of any one robot (not the fleet metric), so it means the same for 4 or 40
 refinement counter counts nodes actually added by refinement steps (OMPL counts before the
 transition test); a goal reached exactly by a step counts as a solution like a connection.
 
+Restarts (``TRRTParams.restarts``, default on): after ``restart_base * luby(k + 1)``
+iterations tree ``k`` is dropped and the search starts again from the roots with a generator of
+its own (:func:`restart_rng`), a Luby schedule as for randomised search (Luby, Sinclair,
+Zuckerman 1993), so one unlucky tree no longer spends the whole budget. ``restarts=False`` (the
+``trrt-single`` planner) is the paper's single search; the default base is large enough that
+every fingerprinted case is solved by the first tree (figures in docs/benchmarks.md, "Fleet
+size").
+
 The planner sees only a :class:`FleetSpace`, a :class:`ValidityChecker`, a
 :class:`GCMObjective` and a sampler; it imports no geometry.
 """

@@ -1,0 +1,44 @@
+"""benchmarks/learning_tables.py: seeds, cached results, the table and its commit line."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks import learning_tables as lt
+
+
+def _doc(seeds, success, compute_s, shield=None):
+    summary = {
+        "episodes": len(seeds), "success_rate": success, "success_ci95": [0.1, 0.9],
+        "violation_rate": 0.5, "violations_by_cause": {"obstacle": 1},
+        "compute_s_median": compute_s,
+    }  # fmt: skip
+    if shield is not None:
+        summary["shield_rate"] = shield
+    return {"episodes": [{"seed": s} for s in seeds], "summary": summary}
+
+
+def test_seeds_parse_and_refuse():
+    assert lt.parse_seeds("5-7") == [5, 6, 7] and lt.parse_seeds("1,4") == [1, 4]
+    with pytest.raises(SystemExit, match="--seeds"):
+        lt.parse_seeds("a-b")
+
+
+def test_cached_rows_tabulate_with_compute_shares(tmp_path, capsys):
+    seeds = [1, 2]
+    (tmp_path / "n4").mkdir()
+    (tmp_path / "n4" / "expert.json").write_text(json.dumps(_doc(seeds, 1.0, 2.0)))
+    (tmp_path / "n4" / "graph.json").write_text(json.dumps(_doc(seeds, 0.5, 0.02)))
+    (tmp_path / "n4" / "graph_shield.json").write_text(json.dumps(_doc(seeds, 0.5, 4.0, 0.25)))
+    (tmp_path / "n4" / "local.json").write_text(json.dumps(_doc([9], 0.0, 0.1)))  # other seeds
+    lt.main(["--seeds", "1-2", "--sizes", "4,10", "--out", str(tmp_path), "--cached"])
+    text = (tmp_path / "table.md").read_text()
+    assert text.strip() in capsys.readouterr().out  # the same table on stdout
+    assert text.startswith("Commit ") and "--cached" in text
+    lines = {line.split(" (")[0]: line for line in text.splitlines() if line.startswith("| ")}
+    assert "1/100" in lines["| graph"] and "2.0 x" in lines["| graph+shield"]
+    assert "| 25.0 |" in lines["| graph+shield"]
+    assert "| local" not in lines  # its file holds other seeds: not this table's row
+    assert "**10 robots** (never trained on)" in text and "no row evaluated" in text
