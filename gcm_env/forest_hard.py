@@ -29,14 +29,11 @@ import numpy as np
 
 from gcm_env.connectivity import GCMModel
 from gcm_env.generate import (
-    _draw_rock,
-    _draw_tree,
     _fleet_formation,
-    _footprint,
-    _gap_to_box,
     _interferes,
     _r3,
     _rng,
+    _scatter,
 )
 from gcm_env.scenario import Bounds, Box, Cylinder, GCMParams, Obstacle, Scenario
 
@@ -53,45 +50,6 @@ RIVER_X = (8.5, 11.5)
 CANOPY_BOTTOM = 2.0
 #: How far the canopy overhangs each bank, m.
 CANOPY_OVERHANG = 0.6
-
-
-def _scatter(
-    rng: np.random.Generator,
-    n: int,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    z0: float,
-    height: float,
-    fleets: tuple[np.ndarray, np.ndarray],
-    params: GCMParams,
-    placed: list[tuple[np.ndarray, float]],
-    tree_fraction: float,
-    zone_margin: float = 0.5,
-) -> list[Obstacle]:
-    """Up to ``n`` trees and rocks on the ground at ``z0`` in the rectangle ``[lo, hi]``, apart
-    from each other and from ``placed`` (extended), none changing a weight of ``fleets``."""
-    boxes = [(q[:, :2].min(axis=0), q[:, :2].max(axis=0)) for q in fleets]
-    reach = max(params.d_M + zone_margin, params.d_o_max) + 1e-6
-    out: list[Obstacle] = []
-    for _ in range(n):
-        for _try in range(200):
-            xy = rng.uniform(lo, hi)
-            if rng.random() < tree_fraction:
-                parts = _draw_tree(rng, xy, z0, height, 0.6)
-            else:
-                parts = _draw_rock(rng, xy, z0)
-            r = _footprint(parts)
-            if any(np.hypot(*(xy - c)) < r + rc + 0.4 for c, rc in placed):
-                continue
-            near = any(_gap_to_box(parts, b_lo, b_hi) < reach for b_lo, b_hi in boxes)
-            if near and _interferes(parts, fleets, params, zone_margin):
-                continue
-            placed.append((xy, r))
-            out.extend(parts)
-            break
-        else:  # no free spot in 200 draws: the area is full
-            break
-    return out
 
 
 def generate_hard_forest(

@@ -277,6 +277,48 @@ def _interferes(
     return False
 
 
+def _scatter(
+    rng: np.random.Generator,
+    n: int,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    z0: float,
+    height: float,
+    fleets: tuple[np.ndarray, np.ndarray],
+    params: GCMParams,
+    placed: list[tuple[np.ndarray, float]],
+    tree_fraction: float,
+    zone_margin: float = 0.5,
+    crown_prob: float = 0.6,
+) -> list[Obstacle]:
+    """Up to ``n`` trees and rocks on the ground at ``z0`` in the rectangle ``[lo, hi]``, apart
+    from each other and from ``placed`` (extended), none changing a weight of ``fleets``."""
+    # Robots and links lie in the fleets' horizontal bounding boxes: a part farther than
+    # `reach` from both cannot change a weight, so the exact test is skipped for it.
+    boxes = [(q[:, :2].min(axis=0), q[:, :2].max(axis=0)) for q in fleets]
+    reach = max(params.d_M + zone_margin, params.d_o_max) + 1e-6
+    out: list[Obstacle] = []
+    for _ in range(n):
+        for _try in range(200):
+            xy = rng.uniform(lo, hi)
+            if rng.random() < tree_fraction:
+                parts = _draw_tree(rng, xy, z0, height, crown_prob)
+            else:
+                parts = _draw_rock(rng, xy, z0)
+            r = _footprint(parts)
+            if any(np.hypot(*(xy - c)) < r + rc + 0.4 for c, rc in placed):
+                continue
+            near = any(_gap_to_box(parts, b_lo, b_hi) < reach for b_lo, b_hi in boxes)
+            if near and _interferes(parts, fleets, params, zone_margin):
+                continue
+            placed.append((xy, r))
+            out.extend(parts)
+            break
+        else:  # no free spot in 200 draws: the area is full
+            break
+    return out
+
+
 def generate_forest(
     seed: int | np.random.Generator,
     *,
@@ -338,30 +380,21 @@ def generate_forest(
 
     n_target = int(round(density * ext[0] * ext[1]))
     placed: list[tuple[np.ndarray, float]] = []  # (xy, footprint radius)
-    obstacles: list[Obstacle] = []
     z_ground = 0.0
-    # Robots and links lie in the fleets' horizontal bounding boxes: a part farther than
-    # `reach` from both cannot change a weight, so the exact test is skipped for it.
-    boxes = [(q[:, :2].min(axis=0), q[:, :2].max(axis=0)) for q in (start, goal)]
-    reach = max(params.d_M + zone_margin, params.d_o_max) + 1e-6
-    for _ in range(n_target):
-        for _try in range(200):
-            xy = rng.uniform([0.3, 0.3], ext[:2] - 0.3)
-            if rng.random() < tree_fraction:
-                parts = _draw_tree(rng, xy, z_ground, float(ext[2]), crown_prob)
-            else:
-                parts = _draw_rock(rng, xy, z_ground)
-            r = _footprint(parts)
-            if any(np.hypot(*(xy - c)) < r + rc + 0.4 for c, rc in placed):
-                continue
-            near = any(_gap_to_box(parts, lo, hi) < reach for lo, hi in boxes)
-            if near and _interferes(parts, (start, goal), params, zone_margin):
-                continue
-            placed.append((xy, r))
-            obstacles.extend(parts)
-            break
-        else:  # 200 draws found no free spot: the forest is full, more would place nothing
-            break
+    obstacles = _scatter(
+        rng,
+        n_target,
+        np.array([0.3, 0.3]),
+        ext[:2] - 0.3,
+        z_ground,
+        float(ext[2]),
+        (start, goal),
+        params,
+        placed,
+        tree_fraction,
+        zone_margin,
+        crown_prob,
+    )
 
     n_trees = sum(isinstance(o, Cylinder) for o in obstacles)
     n_rocks = len(placed) - n_trees
