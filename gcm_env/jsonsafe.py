@@ -16,6 +16,10 @@ def json_safe(x: Any) -> Any:
     Dict keys become strings; anything else is returned as it is.
     """
     if isinstance(x, np.ndarray):
+        # A finite numeric array is plain data once listed (the walk below costs a call per
+        # number: a 100-robot plan file holds hundreds of thousands).
+        if x.dtype.kind in "biu" or (x.dtype.kind == "f" and np.all(np.isfinite(x))):
+            return x.tolist()
         return json_safe(x.tolist())
     if isinstance(x, dict):
         return {str(k): json_safe(v) for k, v in x.items()}

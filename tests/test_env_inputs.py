@@ -118,3 +118,20 @@ def test_render_size_is_capped_in_one_line():
     frame = GCMEnv(render_mode="rgb_array", render_size=(96, 80))
     frame.reset(seed=0)
     assert frame.render().shape == (80, 96, 3)
+
+
+def test_a_masked_reset_measures_only_its_rows_and_equals_a_full_measure():
+    vec = GCMVectorEnv(4, scenario="academic")
+    vec.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        obs_before, *_, info_before = vec.step(rng.uniform(-1, 1, vec.action_space.shape))
+    kept_obs, kept_l2 = obs_before.copy(), np.array(info_before["lambda2"]).copy()
+    mask = np.array([False, True, False, True])
+    obs, info = vec.reset(seed=[None, 11, None, 13], options={"reset_mask": mask})
+    full = vec.world.measure()  # every fleet measured again: the same numbers
+    np.testing.assert_array_equal(obs, vec.task.observe(full))
+    np.testing.assert_array_equal(info["lambda2"], full.lambda2)
+    np.testing.assert_array_equal(obs[~mask], kept_obs[~mask])  # the others kept their state
+    np.testing.assert_array_equal(obs_before, kept_obs)  # what step returned is untouched
+    np.testing.assert_array_equal(info_before["lambda2"], kept_l2)

@@ -228,22 +228,19 @@ def _refuse_still_fleet(scenario) -> None:
 _MIN_PIPELINE_SHARE = 0.25  # of --time-limit, whatever the estimate of the rest
 
 
-def _epilogue_s(problem, budget: float) -> float:
-    """Seconds to keep out of the pipeline's budget for the work after its stages: the path
-    costs (six, each :meth:`GCMObjective.n_samples_for` configurations of the straight line),
-    the trajectory's checks and the plan's lambda2 (about four configurations per
-    ``resolution`` of the longest robot's straight line). Measured: one batched model call on
-    the start; its first call (compiled code loaded) is not counted. At most 3/4 of it."""
+def _epilogue_s(problem, budget: float, limits, dt: float) -> float:
+    """Seconds to keep out of the pipeline's budget for the work after it: PLAN.json's
+    trajectory samples (re-checked against the scenario's bounds and evaluated). The pipeline
+    keeps its own share for the time law and the path costs. Estimated as configurations
+    (two per ``resolution`` of the longest robot's straight line for the re-check, a sample
+    every ``dt`` s of a trajectory 1.5 times as long as that line at ``v_max``) times the
+    measured time of one; at most 3/4 of the budget."""
+    from baselines.planning.pipeline import seconds_per_configuration
+
     sc = problem.scenario
-    q = np.repeat(np.asarray(sc.start, dtype=float)[None], 16, axis=0)
-    problem.model.evaluate_state(q[:1])
-    t0 = time.perf_counter()
-    problem.model.evaluate_state(q)
-    per_config = (time.perf_counter() - t0) / len(q)
-    line = np.stack([sc.start, sc.goal])
+    per_config = seconds_per_configuration(problem.model, sc.start)
     reach = float(np.max(np.linalg.norm(sc.goal[:, :3] - sc.start[:, :3], axis=1)))
-    n = 6 * problem.objective.n_samples_for(line)
-    n += 4 * reach / problem.checker.resolution  # corner blends, checked and re-checked
+    n = 2 * reach / problem.checker.resolution + 1.5 * reach / (limits.v_max * dt)
     return min((1.0 - _MIN_PIPELINE_SHARE) * budget, per_config * n)
 
 
@@ -284,7 +281,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     _refuse_still_fleet(scenario)
     problem = config.build_problem(scenario)
     if config.time_limit is not None:
-        reserve = _epilogue_s(problem, config.time_limit)
+        reserve = _epilogue_s(problem, config.time_limit, config.limits, args.dt)
         left = config.time_limit - (time.perf_counter() - t_command) - reserve
         config = replace(config, time_limit=max(left, _MIN_PIPELINE_SHARE * config.time_limit))
     show = sys.stderr.isatty() and not args.quiet
@@ -316,9 +313,12 @@ def _plan_document(args, scenario, problem, config, res) -> dict:
     traj = res.trajectory
     times, waypoints = sample_trajectory(traj, args.dt)
     samples = "trajectory"
-    # The samples, joined by straight lines, are re-checked against the scenario's own bounds
-    # (the chords of a corner blend lie within it, but are checked all the same).
-    if not problem.bounds_checker.check_path(waypoints)[0]:
+    # With corner blends the samples, joined by straight lines, are re-checked against the
+    # scenario's own bounds (the chords of a blend lie within it, but are checked all the same).
+    # Without, every sample lies on a checked local path and the waypoints are among the
+    # samples, so each chord is a piece of a checked local path: nothing new to check.
+    blended = getattr(traj, "info", {}).get("blends", 0) > 0
+    if blended and not problem.bounds_checker.check_path(waypoints)[0]:
         times, waypoints = np.asarray(traj.times, dtype=float), np.array(traj.waypoints)
         samples = "path (the trajectory samples failed the re-check)"
     # lambda2 and cost only: no Fiedler vectors, no adjacency (for N > 12 an eigh with vectors

@@ -88,6 +88,10 @@ class GCMObjective:
         min_samples: at least this many samples for :meth:`path_cost` (default 200).
         sample_spacing: and at most this arc length between samples, m (default 0.05), so a
             long path is not under-sampled.
+        max_samples: but never more than this many (``None``: no cap). The arc length is the
+            fleet's (all 3N coordinates), so the spacing rule asks for sqrt(N) times more
+            samples of a larger fleet; a time-limited pipeline caps it from its budget
+            (:meth:`capped`, :func:`baselines.planning.pipeline.run_pipeline`).
     """
 
     def __init__(
@@ -99,6 +103,7 @@ class GCMObjective:
         work_epsilon: float = 0.01,
         min_samples: int = 200,
         sample_spacing: float = 0.05,
+        max_samples: int | None = None,
     ) -> None:
         if edge_cost not in EDGE_COSTS:
             raise ValueError(f"edge_cost must be one of {EDGE_COSTS}, got {edge_cost!r}")
@@ -112,6 +117,11 @@ class GCMObjective:
         self.work_epsilon = float(work_epsilon)
         self.min_samples = int(min_samples)
         self.sample_spacing = float(sample_spacing)
+        if max_samples is not None and not int(max_samples) >= self.min_samples:
+            raise ValueError(
+                f"max_samples must be >= min_samples ({min_samples}), got {max_samples}"
+            )
+        self.max_samples = None if max_samples is None else int(max_samples)
         # path -> PathCost of the latest few paths: the pipeline asks for the same path's cost
         # several times (before and after shortcut rounds that changed nothing, in its stats),
         # and for a large fleet one path cost is thousands of eigenvalue problems
@@ -138,7 +148,25 @@ class GCMObjective:
     def n_samples_for(self, path: np.ndarray) -> int:
         """Number of arc-length samples :meth:`path_cost` uses for ``path``."""
         length = self.space.path_length(path)
-        return max(self.min_samples, math.ceil(length / self.sample_spacing) + 1)
+        n = max(self.min_samples, math.ceil(length / self.sample_spacing) + 1)
+        return n if self.max_samples is None else min(n, self.max_samples)
+
+    def capped(self, max_samples: int | None) -> GCMObjective:
+        """The same objective with :meth:`path_cost` sampling at most ``max_samples``
+        configurations (at least ``min_samples``); ``self`` when that changes nothing."""
+        if max_samples is not None:
+            max_samples = max(int(max_samples), self.min_samples)
+        if max_samples == self.max_samples:
+            return self
+        return GCMObjective(
+            self.model,
+            self.space,
+            edge_cost=self.edge_cost,
+            work_epsilon=self.work_epsilon,
+            min_samples=self.min_samples,
+            sample_spacing=self.sample_spacing,
+            max_samples=max_samples,
+        )
 
     def path_cost(self, path: np.ndarray, n_samples: int | None = None) -> PathCost:
         """Average, maximum cost and mechanical work of a path (M, N, 4) (docs/gcm-model.md 3)."""

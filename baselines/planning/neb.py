@@ -495,7 +495,7 @@ class NEBSmoother:
 
     # -- public ------------------------------------------------------------------------
 
-    def prepare(self, path: np.ndarray) -> np.ndarray:
+    def prepare(self, path: np.ndarray, deadline: float | None = None) -> np.ndarray:
         """Resample ``path`` as the smoother does before its first sweep.
 
         Raw segments whose resampled pieces fail the validity check (a discretisation artefact of
@@ -503,6 +503,8 @@ class NEBSmoother:
 
         Args:
             path: ``(M, N, 4)``, M >= 2.
+            deadline: a ``time.perf_counter()`` value past which the remaining segments are
+                kept whole (``None``: none).
 
         Returns:
             ``(M', N, 4)``.
@@ -519,6 +521,9 @@ class NEBSmoother:
             return path
         pieces = [path[:1]]
         for k in range(len(path) - 1):
+            if deadline is not None and time.perf_counter() > deadline:
+                pieces.append(path[k + 1 :])
+                break
             sub = resample_path(path[k : k + 2], step)
             if len(sub) > 2 and not self.checker.check_path(sub)[0]:
                 sub = path[k : k + 2]
@@ -542,9 +547,10 @@ class NEBSmoother:
             n_iters: number of sweeps (iterations), >= 0.
             rng: source of the robot order of each sweep.
             time_limit: stop once this wall time has passed, s (``None``: no limit); checked
-                after every robot's moves in a sweep (a cut sweep is not counted).
+                while resampling (the rest of the path is then kept whole, and no sweep runs)
+                and after every move (a cut sweep is not counted).
             callback: called as ``callback(iteration, result)`` after every sweep.
-            stop: polled after every robot's moves and every sweep; returning True ends the
+            stop: polled after every move and every sweep; returning True ends the
                 smoothing (Ctrl-C).
 
         Returns:
@@ -554,8 +560,14 @@ class NEBSmoother:
         if n_iters < 0:
             raise ValueError(f"n_iters = {n_iters!r} must be >= 0")
         t0 = time.perf_counter()
-        work = self.prepare(path)
+        work = self.prepare(path, deadline=None if time_limit is None else t0 + time_limit)
         n_robots = work.shape[1]
+        if time_limit is not None and time.perf_counter() - t0 > time_limit:
+            # out of time while resampling (a large fleet): the resampled path, every piece
+            # of it checked, and no sweep
+            res = NEBResult(path=work, waypoint_costs=np.asarray(self.objective.cost(work)))
+            res.time_s = time.perf_counter() - t0
+            return res
         costs = self._cost_valid(work)
         if not np.all(np.isfinite(costs)):
             bad = np.nonzero(~np.isfinite(costs))[0].tolist()
@@ -586,9 +598,11 @@ class NEBSmoother:
             for i in rng.permutation(n_robots):
                 for k in range(1, len(work) - 1):
                     self._move(run, work, costs, int(i), k, res)
-                # A sweep of a large fleet is long (N x M moves): polled after every robot too.
-                if out_of_budget():
-                    cut = True
+                    # A sweep of a large fleet is long (N x M moves): polled after every move.
+                    if out_of_budget():
+                        cut = True
+                        break
+                if cut:
                     break
             if cut:  # the sweep is cut short; every move made kept the path valid
                 res.cost_history.append(float(np.mean(costs)))

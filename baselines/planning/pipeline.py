@@ -34,6 +34,7 @@ from baselines.planning.space import FleetSpace, wrap_angle
 from baselines.planning.trajectory import (
     Trajectory,
     TrajectoryLimits,
+    TrajectoryTimeout,
     blended_trajectory,
     time_parameterise,
 )
@@ -43,6 +44,14 @@ from gcm_env.connectivity import GCMModel
 from gcm_env.scenario import Scenario, load_scenario
 
 PLANNERS = ("trrt", "trrt-mono", "trrt-single", "atrrt")
+# A time-limited run: one path cost takes at most this share of the budget (the sample count is
+# capped to fit, GCMObjective.capped), and the stages before the time law leave it what its
+# corner checks and the three path costs of the stats were measured to need, at least
+# EPILOGUE_MIN_SHARE (the blend's own arithmetic grows with the fleet too) and at most
+# EPILOGUE_SHARE of the budget (past its own deadline the trajectory stops at every waypoint).
+PATH_COST_SHARE = 0.02
+EPILOGUE_MIN_SHARE = 0.1
+EPILOGUE_SHARE = 0.5
 SAMPLERS = ("gcm", "standard")
 
 
@@ -444,6 +453,36 @@ def _seed_sequence(seed) -> np.random.SeedSequence:
     return np.random.SeedSequence(seed)
 
 
+def seconds_per_configuration(model: GCMModel, config: np.ndarray) -> float:
+    """Wall seconds of one configuration in a batched model evaluation of this fleet: one call
+    on 16 copies of ``config`` (N, 4), after a first call that loads the compiled code."""
+    q = np.repeat(np.asarray(config, dtype=float)[None], 16, axis=0)
+    model.evaluate_state(q[:1])
+    t0 = time.perf_counter()
+    model.evaluate_state(q)
+    return (time.perf_counter() - t0) / len(q)
+
+
+def epilogue_seconds(problem: Problem, per_config: float, budget: float) -> float:
+    """Seconds the stages leave for the work after them: the three path costs of the stats
+    (each :meth:`GCMObjective.n_samples_for` the straight start-goal line, under the
+    objective's cap) and the time law: its corner checks (about two configurations per
+    ``resolution`` of the longest robot's straight line) or ``EPILOGUE_MIN_SHARE`` of the
+    budget, whichever is more; at most ``EPILOGUE_SHARE`` of the budget in all."""
+    sc = problem.scenario
+    line = np.stack([sc.start, sc.goal])
+    reach = float(np.max(np.linalg.norm(sc.goal[:, :3] - sc.start[:, :3], axis=1)))
+    costs = 3 * per_config * problem.objective.n_samples_for(line)
+    blend = max(EPILOGUE_MIN_SHARE * budget, 2 * per_config * reach / problem.checker.resolution)
+    return min(EPILOGUE_SHARE * budget, costs + blend)
+
+
+def _stats_costs_s(problem: Problem, path: np.ndarray) -> float:
+    """Seconds to keep after the time law for the three path costs of the stats."""
+    per = seconds_per_configuration(problem.model, path[0])
+    return 3 * per * problem.objective.n_samples_for(path)
+
+
 def run_pipeline(
     problem: Problem | Scenario | str,
     config: PipelineConfig | None = None,
@@ -484,6 +523,12 @@ def run_pipeline(
         )
     t0 = time.perf_counter()
     deadline = None if cfg.time_limit is None else t0 + cfg.time_limit
+    stage_deadline = deadline
+    if deadline is not None:
+        per_config = seconds_per_configuration(problem.model, problem.scenario.start)
+        cap = max(1, int(PATH_COST_SHARE * cfg.time_limit / max(per_config, 1e-9)))
+        problem = replace(problem, objective=problem.objective.capped(cap))
+        stage_deadline = deadline - epilogue_seconds(problem, per_config, cfg.time_limit)
     rng_plan, rng_neb, rng_cut = (np.random.default_rng(s) for s in _seed_sequence(seed).spawn(3))
     sc = problem.scenario
     start = sc.start if start is None else start
@@ -491,9 +536,10 @@ def run_pipeline(
     stopped = stop if stop is not None else (lambda: False)
     timings = {"plan": 0.0, "smooth": 0.0, "shortcut": 0.0, "trajectory": 0.0, "total": 0.0}
     stats: dict[str, Any] = {"timings": timings, "params": cfg.to_dict()}
+    stats["path_cost_max_samples"] = problem.objective.max_samples  # None: no cap
 
     def left() -> float | None:
-        return None if deadline is None else deadline - time.perf_counter()
+        return None if stage_deadline is None else stage_deadline - time.perf_counter()
 
     def failed(why: str) -> PipelineResult:
         timings["total"] = time.perf_counter() - t0
@@ -544,7 +590,7 @@ def run_pipeline(
         cfg.simplifier(),
         rng_neb,
         rng_cut,
-        deadline=deadline,
+        deadline=stage_deadline,
         stop=stopped,
         progress=progress,
     )
@@ -563,14 +609,25 @@ def run_pipeline(
 
     # 4. Time law.
     t1 = time.perf_counter()
+    blend_skipped = None
     if cfg.blend:
-        traj = blended_trajectory(
-            path, cfg.limits, problem.checker.is_valid_batch, resolution=problem.checker.resolution
-        )
+        try:
+            traj = blended_trajectory(
+                path,
+                cfg.limits,
+                problem.checker.is_valid_batch,
+                resolution=problem.checker.resolution,
+                deadline=None if deadline is None else deadline - _stats_costs_s(problem, path),
+            )
+        except TrajectoryTimeout as e:  # out of time: stop at every waypoint (nothing to check)
+            blend_skipped = str(e)
+            traj = time_parameterise(path, cfg.limits)
     else:
         traj = time_parameterise(path, cfg.limits)
     timings["trajectory"] = time.perf_counter() - t1
     stats["trajectory"] = {"duration": traj.duration, **getattr(traj, "info", {})}
+    if blend_skipped is not None:
+        stats["trajectory"]["blend_skipped"] = blend_skipped
     stats["costs"] = {
         name: problem.objective.path_cost(p).to_dict()
         for name, p in (("raw", raw), ("smoothed", smoothed), ("path", path))

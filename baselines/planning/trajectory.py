@@ -29,6 +29,7 @@ Zero-length segments (repeated waypoints) take no time.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -266,6 +267,11 @@ def time_parameterise(
 # ----------------------------------------------------------------------------- blended
 
 
+class TrajectoryTimeout(TimeoutError):
+    """A :class:`BlendedTrajectory` given a ``deadline`` ran past it (the caller falls back to
+    :func:`time_parameterise`, which stops at every waypoint and checks nothing)."""
+
+
 class BlendedTrajectory:
     """A synchronised fleet trajectory with continuous velocity: corner blends + optimal time law.
 
@@ -307,7 +313,9 @@ class BlendedTrajectory:
         blend_fraction: float = 0.5,
         max_halvings: int = 4,
         grid_step: float = 0.02,
+        deadline: float | None = None,
     ) -> None:
+        self._deadline = deadline
         q = np.array(waypoints, dtype=float)
         if q.ndim != 3 or q.shape[-1] != 4 or len(q) < 1:
             raise ValueError(f"waypoints must have shape (M >= 1, N, 4), got {q.shape}")
@@ -343,7 +351,12 @@ class BlendedTrajectory:
         seg_len = np.linalg.norm(seg, axis=1)
         unit = seg / seg_len[:, None]
         d = self._blend_sizes(x, unit, seg_len, is_valid, resolution, blend_fraction, max_halvings)
+        self._check_time("building the time law")
         self._build(x, unit, seg_len, d, grid_step)
+
+    def _check_time(self, doing: str) -> None:
+        if self._deadline is not None and time.perf_counter() > self._deadline:
+            raise TrajectoryTimeout(f"no time left for {doing}")
 
     # -- geometry -------------------------------------------------------------------------
 
@@ -379,6 +392,7 @@ class BlendedTrajectory:
         for _ in range(halvings + 1):
             if is_valid is None or len(todo) == 0:
                 break
+            self._check_time("checking the corner blends")
             chunks, owners = [], []
             for k in todo:
                 a, w, b = x[k] - d[k] * unit[k - 1], x[k], x[k] + d[k] * unit[k]
@@ -495,6 +509,7 @@ class BlendedTrajectory:
         if not np.all(np.isfinite(dt)):
             raise ValueError("time parameterisation failed: zero speed inside a segment")
         self._s_grid, self._piece, self._sd, self._sdd, self._dt = s_grid, piece, sd, sdd, dt
+        self._check_time("checking the limits")
         self._verify_and_scale()
         self._t_grid = np.concatenate([[0.0], np.cumsum(self._dt)])
         self.duration = float(self._t_grid[-1])
@@ -621,7 +636,8 @@ def blended_trajectory(
         limits: motion limits (default :class:`TrajectoryLimits`).
         is_valid: ``is_valid(q (B, N, 4)) -> (B,) bool`` re-checks every corner blend (the
             planner's ``checker.is_valid_batch``); ``None`` blends unchecked.
-        kwargs: ``resolution``, ``blend_fraction``, ``max_halvings``, ``grid_step``.
+        kwargs: ``resolution``, ``blend_fraction``, ``max_halvings``, ``grid_step``,
+            ``deadline`` (a ``time.perf_counter()`` value: past it, :class:`TrajectoryTimeout`).
     """
     return BlendedTrajectory(
         path, limits if limits is not None else TrajectoryLimits(), is_valid, **kwargs

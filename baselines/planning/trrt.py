@@ -326,6 +326,10 @@ class _Search:
     restart_begin: int = 0
     restart_end: int | None = None
     finished_trees: list[int] = field(default_factory=list)  # iterations of each dropped tree
+    deadline: float | None = None  # time.perf_counter() of the time limit: greedy connects stop
+
+    def out_of_time(self) -> bool:
+        return self.deadline is not None and time.perf_counter() >= self.deadline
 
     def new_gid(self) -> int:
         self.n_global += 1
@@ -467,6 +471,7 @@ class TRRT:
             start=start,
             start_cost=float(ev.cost[0]),
             start_lam=float(ev.lambda2[0]),
+            deadline=None if time_limit is None else t0 + time_limit,
         )
         for key, i in (("start", 0), ("goal", 1)):
             if not ev.valid[i]:
@@ -754,6 +759,8 @@ class TRRT:
         j = other.nearest(target)
         st.connect_attempts += 1
         for _ in range(p.max_connect_steps):
+            if s.out_of_time():  # a large fleet's connect is long: it keeps the time limit too
+                return False
             q_from = other.q[j]
             q_step, reached = self.space.steer(q_from, target, p.delta)
             check = self.checker.check_motion(q_from, q_step)
@@ -790,6 +797,8 @@ class TRRT:
         j = node
         st.connect_attempts += 1
         for _ in range(p.max_connect_steps):
+            if s.out_of_time():
+                return False
             q_from = tree.q[j]
             q_step, reached = self.space.steer(q_from, s.goal, p.delta)
             if reached:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -28,6 +29,15 @@ def _replace_rows(state, fresh, mask: np.ndarray) -> None:
         new = getattr(fresh, name)
         if value is not None and new is not None:
             value[mask] = new
+
+
+def _copy_state(state):
+    """A copy of ``state`` whose arrays are its own."""
+    out = copy.copy(state)
+    for name, value in vars(state).items():
+        if isinstance(value, np.ndarray):
+            setattr(out, name, value.copy())
+    return out
 
 
 class GCMVectorEnv(VectorEnv):
@@ -279,7 +289,14 @@ class GCMVectorEnv(VectorEnv):
             if seeds[i] is not None:
                 self._rngs[i] = seeding.np_random(seeds[i])[0]
         self.dynamics.reset(self._start_configs(mask, start), mask=mask)
-        state = self.world.measure()
+        if self._state is None or mask.all():
+            state = self.world.measure()
+        else:
+            # Only the reset fleets are measured again (TorchRL's collectors reset a few fleets
+            # at almost every step); the others keep the state of their last step, copied so
+            # that what an earlier call returned is not overwritten.
+            state = _copy_state(self._state)
+            _replace_rows(state, self.world.measure(self.dynamics.q[mask]), mask)
         self._state = state
         self._track = self.task.begin(state, self._track, None if self._track is None else mask)
         self._steps[mask] = 0
