@@ -16,6 +16,14 @@ random actions and a reset whenever an episode ends:
    goal, which random actions never do, so VMAS pays no resets while ours do. Target: at least
    the faster VMAS setting.
 
+3. with ``--fleet-sizes 16 32 64`` (issue 18): per fleet size N, a generated forest
+   (``generate_forest(1, n_robots=N)``, density 0.06) as ``gcm_env/GCM-v1`` through the native
+   vector env (``--fleet-envs`` fleets, autoreset) and through the PettingZoo parallel env (one
+   fleet, reset when it ends), next to VMAS ``navigation`` with ``n_agents=N`` and as many envs
+   on the CPU (its best torch-thread setting; its spawning square grown as sqrt(N / 4), the
+   default density). Figures in robot-steps per second (fleet-steps x
+   N). Target: the vector env at least 2x VMAS at 32 robots, same batch.
+
 Random actions are uniform in each action space. By default (``--sampler pool``) they are drawn
 up front from a seeded generator and cycled, so the figures measure the environments and not
 Gymnasium's ``Box.sample`` (about 30 us a call, once per agent for MPE2); ``--sampler space``
@@ -31,6 +39,7 @@ Usage::
 
     python benchmarks/bench_env.py [--seconds 3] [--rounds 2] [--num-envs 1024] [--json OUT]
     python benchmarks/bench_env.py --profile   # cProfile of the single and vector envs
+    python benchmarks/bench_env.py --fleet-sizes 16 32 64 [--fleet-envs 256]
 """
 
 from __future__ import annotations
@@ -142,6 +151,57 @@ def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0, sampler: str 
     return Result(f"gcm_env {ENV_ID} (vector)", n * num_envs / dt, n, num_envs, dt, "autoreset")
 
 
+def _forest_scenario(n_robots: int):
+    from gcm_env.generate import generate_forest
+
+    return generate_forest(1, n_robots=n_robots)
+
+
+def bench_gcm_vector_fleet(
+    seconds: float, n_robots: int, num_envs: int, seed: int = 0, sampler: str = "pool"
+) -> Result:
+    """The native vector env on a generated forest of ``n_robots`` (``gcm_env/GCM-v1``)."""
+    import gymnasium as gym
+
+    import gcm_env  # noqa: F401
+
+    envs = gym.make_vec(
+        "gcm_env/GCM-v1",
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        scenario=_forest_scenario(n_robots),
+    )
+    envs.reset(seed=seed)
+    sample, step = _sampler(envs.action_space, seed, sampler, pool=16), envs.step
+    n, dt = _timed(lambda: step(sample()), num_envs, seconds, warmup=3)
+    envs.close()
+    note = f"{n_robots} robots, {num_envs} fleets, autoreset"
+    return Result(f"gcm_env vector, forest N={n_robots}", n * num_envs / dt, n, num_envs, dt, note)
+
+
+def bench_gcm_parallel_fleet(
+    seconds: float, n_robots: int, seed: int = 0, sampler: str = "pool"
+) -> Result:
+    """The PettingZoo parallel env (one fleet) on the same forest."""
+    import gcm_env
+
+    env = gcm_env.parallel_env(scenario=_forest_scenario(n_robots), task_version=1)
+    env.reset(seed=seed)
+    samplers = {
+        a: _sampler(env.action_space(a), seed + i, sampler)
+        for i, a in enumerate(env.possible_agents)
+    }
+
+    def one() -> None:
+        env.step({a: samplers[a]() for a in env.agents})
+        if not env.agents:
+            env.reset()
+
+    n, dt = _timed(one, 1, seconds, warmup=10)
+    env.close()
+    return Result(f"gcm_env parallel, forest N={n_robots}", n / dt, n, 1, dt, f"{n_robots} agents")
+
+
 # ----------------------------------------------------------------------------- peers
 
 
@@ -196,16 +256,28 @@ def bench_mpe2(
 
 
 def bench_vmas(
-    seconds: float, num_envs: int, seed: int = 0, threads: int = 0, sampler: str = "pool"
+    seconds: float,
+    num_envs: int,
+    seed: int = 0,
+    threads: int = 0,
+    sampler: str = "pool",
+    n_agents: int | None = None,
 ) -> Result:
-    """VMAS navigation on the CPU; ``threads`` > 0 sets torch's intra-op threads."""
+    """VMAS navigation on the CPU; ``threads`` > 0 sets torch's intra-op threads;
+    ``n_agents`` (default: navigation's own, 4)."""
     import torch
     import vmas
 
     if threads > 0:
         torch.set_num_threads(threads)
+    extra: dict = {}
+    if n_agents is not None:
+        # navigation spawns agents and goals by rejection in a 2 x 2 m square (4 agents): grown
+        # with the fleet (same density), or 32 agents take minutes to place
+        side = max(1.0, float(np.sqrt(n_agents / 4.0)))
+        extra = {"n_agents": n_agents, "world_spawning_x": side, "world_spawning_y": side}
     env = vmas.make_env(
-        "navigation", num_envs=num_envs, device="cpu", continuous_actions=True, seed=seed
+        "navigation", num_envs=num_envs, device="cpu", continuous_actions=True, seed=seed, **extra
     )
     env.reset()
     gen = torch.Generator().manual_seed(seed)
@@ -283,11 +355,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
     ap.add_argument("--profile", action="store_true", help="cProfile our envs instead")
     ap.add_argument("--env-id", default="gcm_env/Academic-v1", help="our env (a kinematic id)")
+    ap.add_argument(
+        "--fleet-sizes", type=int, nargs="+", default=None, help="the fleet-size table instead"
+    )
+    ap.add_argument("--fleet-envs", type=int, default=256, help="batch of the fleet-size table")
     args = ap.parse_args(argv)
     ENV_ID = args.env_id
     if args.profile:
         _profile(args.seconds, args.num_envs)
         return 0
+    if args.fleet_sizes:
+        return fleet_size_table(args)
 
     info = machine_info()
     secs, nenv, smp = args.seconds, args.num_envs, args.sampler
@@ -341,6 +419,62 @@ def main(argv: list[str] | None = None) -> int:
         payload = {"machine": info, "results": [asdict(r) for r in best.values()],
                    "ratios": ratios}  # fmt: skip
         write_json(args.json, payload, indent=2)
+    return 0
+
+
+def fleet_size_table(args) -> int:
+    """``--fleet-sizes``: our vector and PettingZoo envs beside VMAS navigation, per fleet size."""
+    info = machine_info()
+    secs, b, smp = args.seconds, args.fleet_envs, args.sampler
+    try:
+        import torch
+
+        threads = sorted({int(torch.get_num_threads()), 1}, reverse=True)
+    except ImportError:
+        threads = [1]
+    bench_gcm_vector_fleet(0.2, 4, 4)  # warm-up (numba compilation)
+    rows = []
+    print("machine:", json.dumps(info))
+    print(f"best of {args.rounds} rounds of {secs:g} s each; batch {b}; robot-steps per second")
+    print(
+        f"{'robots':>6} {'vector env':>12} {'PettingZoo':>12} {'VMAS nav':>12} {'vector/VMAS':>12}"
+    )
+    for n in args.fleet_sizes:
+        runs: dict[str, Callable[[], Result]] = {
+            "vector": lambda n=n: bench_gcm_vector_fleet(secs, n, b, sampler=smp),
+            "parallel": lambda n=n: bench_gcm_parallel_fleet(secs, n, sampler=smp),
+        }
+        for t in threads:
+            runs[f"vmas threads={t}"] = lambda n=n, t=t: bench_vmas(
+                secs, b, threads=t, sampler=smp, n_agents=n
+            )
+        best: dict[str, Result] = {}
+        for _ in range(max(1, args.rounds)):
+            for key, fn in runs.items():
+                r = _try(fn, "VMAS navigation" if key.startswith("vmas") else key)
+                if key not in best or r.fleet_steps_per_s > best[key].fleet_steps_per_s:
+                    best[key] = r
+        vm = max(
+            (r for k, r in best.items() if k.startswith("vmas")),
+            key=lambda r: np.nan_to_num(r.fleet_steps_per_s, nan=-1.0),
+        )
+        row = {
+            "robots": n,
+            "vector": best["vector"].fleet_steps_per_s * n,
+            "parallel": best["parallel"].fleet_steps_per_s * n,
+            "vmas": vm.fleet_steps_per_s * n,
+            "vmas_note": vm.note,
+        }
+        row["vector_over_vmas"] = row["vector"] / row["vmas"] if row["vmas"] > 0 else float("nan")
+        rows.append(row)
+        print(
+            f"{n:>6} {row['vector']:>12,.0f} {row['parallel']:>12,.0f} {row['vmas']:>12,.0f} "
+            f"{row['vector_over_vmas']:>11.2f}x  ({vm.note})"
+        )
+    info["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
+    print("load average after:", info["loadavg_after"])
+    if args.json is not None:
+        write_json(args.json, {"machine": info, "batch": b, "rows": rows}, indent=2)
     return 0
 
 
