@@ -93,3 +93,19 @@ def test_knob_in_every_env():
     with pytest.raises(ValueError, match="no start curriculum"):
         gym.make("gcm_env/Open-v1").unwrapped.set_curriculum_difficulty(0.5)
     assert isinstance(venv.world, World)
+
+
+@pytest.mark.parametrize("n_starts", [8, 64, 500])
+def test_no_curriculum_start_is_already_at_the_goal(n_starts):
+    """Difficulty 0 must not start inside the success radius (a one-step episode that teaches
+    nothing; BenchMARL's collector then reset every fleet at every other step)."""
+    world = _world()
+    s, tol = world.scenario, 0.3
+    cur = StartCurriculum(difficulty=0.0, n_starts=n_starts)
+    starts, _ = cur.bank(s, world.is_admissible, goal_tolerance=tol)
+    gaps = np.linalg.norm(starts[:, :, :3] - s.goal[None, :, :3], axis=-1)
+    assert not np.any(np.all(gaps <= tol, axis=1))
+    env = GCMVectorEnv(4, scenario="academic", curriculum=cur)
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.zeros(env.action_space.shape))
+    assert not terminated.any() and not info["is_success"].any()

@@ -169,3 +169,17 @@ def test_a_local_policy_refuses_the_global_observation(tmp_path):
     _, _, full = _agents(np.array(load_scenario("open").start), False)
     with pytest.raises(ValueError, match="observation features"):
         policy.reset(full)
+
+
+def test_bc_warm_start_loads_the_same_network_and_refuses_another(tmp_path):
+    """train/bc.py --init: a run continued from a policy file starts from its weights."""
+    from train.bc import warm_start
+
+    src = GraphPolicy(7, 4, (16,), 2)
+    save_policy_file(tmp_path / "policy.pt", src, {"view": "graph"})
+    net = GraphPolicy(7, 4, (16,), 2)
+    warm_start(net, str(tmp_path))  # the folder: its policy.pt
+    for a, b in zip(net.state_dict().values(), src.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    with pytest.raises(ValueError, match=r"--init .*policy.pt: a GraphPolicy"):
+        warm_start(GraphPolicy(7, 4, (8,), 2), str(tmp_path / "policy.pt"))

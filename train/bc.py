@@ -117,6 +117,9 @@ class Args:
     max_batches: int = 0
     """at most this many minibatches per epoch, drawn from a full shuffle (0: a full pass); it
     budgets the graph network's fits, whose data grow every DAgger round"""
+    init: str = ""
+    """a policy.pt (or its folder) whose weights start the network: the same view and
+    configuration (a run continued with new data); '': a fresh initialisation"""
     dagger_max_steps: int = 0
     """time limit of the teacher's and DAgger's episodes (0: the env's own); a stalled clone
     then costs fewer labels of the same state"""
@@ -412,6 +415,24 @@ def _dataset_env(folder: Path) -> str:
     return json.loads(spec)["id"] if isinstance(spec, str) else ""
 
 
+def warm_start(net, init: str) -> None:
+    """Load the weights of policy file ``init`` (or ``init/policy.pt``) into ``net``, which
+    must be the same network with the same configuration (``ValueError`` naming the file)."""
+    from baselines.policies.policy_nets import load_policy_file
+
+    path = Path(init)
+    path = path / "policy.pt" if path.is_dir() else path
+    other, _ = load_policy_file(path)
+    if type(other) is not type(net) or getattr(other, "config", None) != getattr(
+        net, "config", None
+    ):
+        raise ValueError(
+            f"--init {path}: a {type(other).__name__} {getattr(other, 'config', '')}, this run "
+            f"builds a {type(net).__name__} {getattr(net, 'config', '')}"
+        )
+    net.load_state_dict(other.state_dict())
+
+
 def make_net(args: Args, obs_dim: int, act_dim: int, n_robots: int):
     """The view's network for observations of ``obs_dim`` and actions of ``act_dim`` (per
     robot, for the per_robot and graph views, in fleets of ``n_robots``)."""
@@ -463,6 +484,8 @@ def train_one(args: Args) -> dict:
     # 2. network and optimiser
     n0 = min(train)
     net = make_net(args, train[n0][0].shape[-1], train[n0][1].shape[-1], n0)
+    if args.init:
+        warm_start(net, args.init)
     opt = torch.optim.Adam(net.parameters(), lr=args.learning_rate)
     meta = {
         "view": args.view,

@@ -6,7 +6,10 @@ from a ``gcm plan`` file or an array, or by default the straight line between th
 formations), keeping only valid GCM configurations. ``difficulty`` in [0, 1] is the knob a
 training script raises: a reset draws uniformly among the bank entries whose path fraction is at
 least ``1 - difficulty`` (0: only the entry nearest the goal; 1: anywhere from the start on,
-the scenario's start included). The draw uses the env's own generator, so it is seeded like the
+the scenario's start included). Entries that already reach the goal (every robot within the
+task's ``goal_tolerance`` of its goal) are left out: an episode started there would end in
+success on its first step (the easiest rung would teach nothing and a collector would spend
+every step resetting). The draw uses the env's own generator, so it is seeded like the
 rest of the reset. The single, PettingZoo and vector envs take it as ``curriculum=`` (the object
 or a dict of its arguments) and expose ``set_curriculum_difficulty``.
 """
@@ -97,18 +100,22 @@ class StartCurriculum:
         self.reference = None if reference is None else _load_reference(reference)
         self.difficulty = _check_difficulty(difficulty)
         self.n_starts = int(n_starts)
-        self._banks: dict[int, tuple[Scenario, np.ndarray, np.ndarray]] = {}
+        self._banks: dict[tuple, tuple[Scenario, np.ndarray, np.ndarray]] = {}
 
     def set_difficulty(self, value: float) -> None:
         """Set the knob, in [0, 1]."""
         self.difficulty = _check_difficulty(value)
 
     def bank(
-        self, scenario: Scenario, admissible: Callable[[np.ndarray], bool]
+        self,
+        scenario: Scenario,
+        admissible: Callable[[np.ndarray], bool],
+        goal_tolerance: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The valid starts ``(K, N, 4)`` of ``scenario`` and their path fractions ``(K,)``
-        (the goal itself left out; the scenario's start always in)."""
-        key = id(scenario)
+        (the goal itself left out, and with ``goal_tolerance`` every entry whose robots are all
+        within it of their goals; the scenario's start always in)."""
+        key = (id(scenario), goal_tolerance)
         hit = self._banks.get(key)
         if hit is not None and hit[0] is scenario:
             return hit[1], hit[2]
@@ -122,7 +129,13 @@ class StartCurriculum:
                     f"{scenario.name!r} has {scenario.n_robots}"
                 )
         q, frac = _resample(path, self.n_starts)
-        keep = [i for i in range(len(q) - 1) if admissible(q[i])]
+        goal = np.asarray(scenario.goal)
+
+        def at_goal(c: np.ndarray) -> bool:
+            gap = np.linalg.norm(c[:, :3] - goal[:, :3], axis=1)
+            return goal_tolerance is not None and bool(np.all(gap <= goal_tolerance))
+
+        keep = [i for i in range(len(q) - 1) if not at_goal(q[i]) and admissible(q[i])]
         starts = np.concatenate([np.asarray(scenario.start)[None], q[keep]])
         fracs = np.concatenate([[0.0], frac[keep]])
         if len(self._banks) > 32:  # generated scenarios: keep the memory bounded
@@ -135,9 +148,11 @@ class StartCurriculum:
         scenario: Scenario,
         rng: np.random.Generator,
         admissible: Callable[[np.ndarray], bool],
+        goal_tolerance: float | None = None,
     ) -> np.ndarray:
-        """One start ``(N, 4)`` (a fresh array) for the current difficulty, drawn with ``rng``."""
-        starts, fracs = self.bank(scenario, admissible)
+        """One start ``(N, 4)`` (a fresh array) for the current difficulty, drawn with ``rng``
+        from :meth:`bank`."""
+        starts, fracs = self.bank(scenario, admissible, goal_tolerance)
         ok = np.flatnonzero(fracs >= 1.0 - self.difficulty - 1e-12)
         if len(ok) == 0:  # the window holds no valid entry: the one nearest the goal
             ok = np.array([int(np.argmax(fracs))])

@@ -152,6 +152,7 @@ class FleetSim:
             start=start,
             curriculum=curriculum,
             planar=self.planar,
+            goal_tolerance=self.task.config.goal_tolerance,
         )
         self.state = self.world.reset(q0)
         self.track = self.task.begin(self.state)

@@ -74,13 +74,15 @@ def draw_start(
     start: Any = None,
     curriculum: StartCurriculum | None = None,
     planar: bool = False,
+    goal_tolerance: float | None = None,
 ) -> np.ndarray:
-    """One fleet's start (N, 4): the ``start`` option (checked), else a curriculum draw, else
-    the scenario's start; then the admissible noise."""
+    """One fleet's start (N, 4): the ``start`` option (checked), else a curriculum draw (none
+    that already reaches the goal within ``goal_tolerance``, the task's), else the scenario's
+    start; then the admissible noise."""
     if start is not None:
         q0 = check_start(start, world)
     elif curriculum is not None:
-        q0 = curriculum.draw(world.scenario, rng, world.is_admissible)
+        q0 = curriculum.draw(world.scenario, rng, world.is_admissible, goal_tolerance)
     else:
         q0 = world.scenario.start
     return sample_start(q0, start_noise, rng, world.is_admissible, planar=planar)

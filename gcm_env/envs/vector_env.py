@@ -202,6 +202,7 @@ class GCMVectorEnv(VectorEnv):
                     self._rngs[i],
                     start=None if start is None else start[i],
                     curriculum=self.curriculum,
+                    goal_tolerance=self.task.config.goal_tolerance,
                 )
                 for i in rows
             ]
