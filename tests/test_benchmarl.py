@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -123,3 +124,17 @@ def test_benchmarl_command_line_runs_mappo_on_our_task(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     assert "Task: gcm/open" in out.stdout
     assert list(tmp_path.glob("mappo_open_mlp_*"))
+
+
+def test_marl_evaluation_runs_the_real_task_without_the_curriculum():
+    """train/marl.py evaluates from the scenario's start: a curriculum at difficulty 1 would
+    still start episodes anywhere along the path."""
+    from gcm_env import torchrl_env
+    from train.marl import _drop_curriculum
+
+    env = torchrl_env("gcm_env/Academic-v1", 2, curriculum={"difficulty": 1.0}, start_noise=0.0)
+    _drop_curriculum(env)
+    assert env.vec.curriculum is None
+    env.reset()
+    start = np.asarray(env.vec.scenario.start)
+    np.testing.assert_allclose(env.vec.dynamics.q, np.stack([start, start]))

@@ -9,7 +9,9 @@ are BenchMARL's own (MAPPO, IPPO, MASAC, ...), unchanged, with its MLP or GNN mo
 
 ``--curriculum-fraction F`` (tasks whose config has a start ``curriculum``, such as
 ``academic``) raises the start curriculum's difficulty linearly from 0 to 1 over the first F of
-the frames; evaluation always runs at difficulty 1 (the real task). Each of BenchMARL's
+the frames; evaluation always runs without it, from the scenario's start (the real task: a
+curriculum at difficulty 1 still draws starts anywhere along the path, which overstated the
+curve's success). Each of BenchMARL's
 evaluations (every ``--eval-every`` frames, ``--eval-episodes`` episodes) adds a point to the
 learning curve (``success_rate``, mean ``return``, ``violations``: the steps with
 ``info["cost"] = 1``, i.e. ``lambda2 < lambda2_min``, per episode), as ``train/plot_curves.py``
@@ -87,6 +89,13 @@ def _gcm_base(env: Any) -> Any:
     return env if isinstance(env, GcmTorchEnv) else None
 
 
+def _drop_curriculum(env: Any) -> None:
+    """Episodes of ``env`` start at the scenario's start (its curriculum removed)."""
+    base = _gcm_base(env)
+    if base is not None:
+        base.vec.curriculum = None
+
+
 def _set_difficulty(env: Any, difficulty: float) -> None:
     base = _gcm_base(env)
     if base is not None and base.vec.curriculum is not None:
@@ -114,15 +123,15 @@ def _episode_stats(rollouts: list) -> dict[str, float]:
 
 
 class GcmCallback(Callback):
-    """Start curriculum on the collector's env, difficulty 1 on the evaluation env, and the
-    learning curve (``curve.json``). Top level: BenchMARL pickles its callbacks."""
+    """Start curriculum on the collector's env, none on the evaluation env (the real task),
+    and the learning curve (``curve.json``). Top level: BenchMARL pickles its callbacks."""
 
     def __init__(self, args: Args, curve: list[dict]) -> None:
         super().__init__()
         self.args, self.curve, self.start = args, curve, time.time()
 
     def on_setup(self) -> None:
-        _set_difficulty(self.experiment.test_env, 1.0)
+        _drop_curriculum(self.experiment.test_env)
         self._difficulty(0)
 
     def _difficulty(self, frames: int) -> float:
