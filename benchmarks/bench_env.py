@@ -151,6 +151,25 @@ def bench_gcm_vector(seconds: float, num_envs: int, seed: int = 0, sampler: str 
     return Result(f"gcm_env {ENV_ID} (vector)", n * num_envs / dt, n, num_envs, dt, "autoreset")
 
 
+def _time_parallel(env, seconds: float, seed: int, sampler: str, warmup: int) -> tuple[int, float]:
+    """Steps and seconds of a PettingZoo parallel env under random actions, reset when every
+    agent is done; the env is closed after."""
+    env.reset(seed=seed)
+    samplers = {
+        a: _sampler(env.action_space(a), seed + i, sampler)
+        for i, a in enumerate(env.possible_agents)
+    }
+
+    def one() -> None:
+        env.step({a: samplers[a]() for a in env.agents})
+        if not env.agents:
+            env.reset()
+
+    n, dt = _timed(one, 1, seconds, warmup=warmup)
+    env.close()
+    return n, dt
+
+
 def _forest_scenario(n_robots: int):
     from gcm_env.generate import generate_forest
 
@@ -186,19 +205,7 @@ def bench_gcm_parallel_fleet(
     import gcm_env
 
     env = gcm_env.parallel_env(scenario=_forest_scenario(n_robots), task_version=1)
-    env.reset(seed=seed)
-    samplers = {
-        a: _sampler(env.action_space(a), seed + i, sampler)
-        for i, a in enumerate(env.possible_agents)
-    }
-
-    def one() -> None:
-        env.step({a: samplers[a]() for a in env.agents})
-        if not env.agents:
-            env.reset()
-
-    n, dt = _timed(one, 1, seconds, warmup=10)
-    env.close()
+    n, dt = _time_parallel(env, seconds, seed, sampler, warmup=10)
     return Result(f"gcm_env parallel, forest N={n_robots}", n / dt, n, 1, dt, f"{n_robots} agents")
 
 
@@ -238,19 +245,7 @@ def bench_mpe2(
 ) -> Result:
     module, name = simple_spread_module()
     env = module.parallel_env(N=n_agents, max_cycles=max_cycles, continuous_actions=True)
-    env.reset(seed=seed)
-    samplers = {
-        a: _sampler(env.action_space(a), seed + i, sampler)
-        for i, a in enumerate(env.possible_agents)
-    }
-
-    def one() -> None:
-        env.step({a: samplers[a]() for a in env.agents})
-        if not env.agents:
-            env.reset()
-
-    n, dt = _timed(one, 1, seconds, warmup=50)
-    env.close()
+    n, dt = _time_parallel(env, seconds, seed, sampler, warmup=50)
     note = f"N={n_agents} agents, continuous actions, max_cycles={max_cycles}"
     return Result(f"MPE2 {_version('mpe2')} {name} (parallel)", n / dt, n, 1, dt, note)
 

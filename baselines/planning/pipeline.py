@@ -477,10 +477,9 @@ def epilogue_seconds(problem: Problem, per_config: float, budget: float) -> floa
     return min(EPILOGUE_SHARE * budget, costs + blend)
 
 
-def _stats_costs_s(problem: Problem, path: np.ndarray) -> float:
+def _stats_costs_s(problem: Problem, path: np.ndarray, per_config: float) -> float:
     """Seconds to keep after the time law for the three path costs of the stats."""
-    per = seconds_per_configuration(problem.model, path[0])
-    return 3 * per * problem.objective.n_samples_for(path)
+    return 3 * per_config * problem.objective.n_samples_for(path)
 
 
 def run_pipeline(
@@ -523,7 +522,7 @@ def run_pipeline(
         )
     t0 = time.perf_counter()
     deadline = None if cfg.time_limit is None else t0 + cfg.time_limit
-    stage_deadline = deadline
+    stage_deadline, per_config = deadline, 0.0
     if deadline is not None:
         per_config = seconds_per_configuration(problem.model, problem.scenario.start)
         cap = max(1, int(PATH_COST_SHARE * cfg.time_limit / max(per_config, 1e-9)))
@@ -617,7 +616,9 @@ def run_pipeline(
                 cfg.limits,
                 problem.checker.is_valid_batch,
                 resolution=problem.checker.resolution,
-                deadline=None if deadline is None else deadline - _stats_costs_s(problem, path),
+                deadline=None
+                if deadline is None
+                else deadline - _stats_costs_s(problem, path, per_config),
             )
         except TrajectoryTimeout as e:  # out of time: stop at every waypoint (nothing to check)
             blend_skipped = str(e)
