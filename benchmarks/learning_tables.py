@@ -3,7 +3,9 @@ from ``models/`` with the current code.
 
 Each row is one policy, evaluated by :func:`baselines.data.evaluate.evaluate` (the ``gcm
 evaluate`` protocol) on ``gcm_env/RandomForest-v1`` with ``start_noise=0.1`` and
-``generator_kwargs={n_robots: N}`` for every fleet size N, on the same seeds:
+``generator_kwargs={n_robots: N}`` for every fleet size N, on the same seeds (``--env`` names
+another id, such as ``gcm_env/Forest-v1`` or ``gcm_env/Academic-v1``: one table at that
+scenario's own fleet size, ``--sizes`` unused; maps the policies never trained on):
 
 * ``expert``: the planner expert; ``teacher``: the ``predictive-field`` controller;
 * ``deepsets``: ``models/bc_mpc_per_robot_randomforest_ring_r16`` (the per-robot network with
@@ -90,24 +92,33 @@ def policy_task_config(spec: str) -> dict[str, Any]:
     return dict((meta.get("env_kwargs") or {}).get("task_config") or {})
 
 
-def env_kwargs_for(spec: str, n: int, fallback: dict[str, Any]) -> dict[str, Any]:
-    """``gymnasium.make`` kwargs of one row at fleet size ``n``."""
+def env_kwargs_for(spec: str, n: int | None, fallback: dict[str, Any]) -> dict[str, Any]:
+    """``gymnasium.make`` kwargs of one row at fleet size ``n`` (None: the scenario's own)."""
     task = policy_task_config(spec) or fallback
-    kwargs: dict[str, Any] = {"start_noise": 0.1, "generator_kwargs": {"n_robots": n}}
+    kwargs: dict[str, Any] = {"start_noise": 0.1}
+    if n is not None:
+        kwargs["generator_kwargs"] = {"n_robots": n}
     if task:
         kwargs["task_config"] = task
     return kwargs
 
 
 def run_row(
-    name: str, n: int, seeds: list[int], out: Path, fallback: dict, cached: bool = False
+    name: str,
+    n: int | None,
+    seeds: list[int],
+    out: Path,
+    fallback: dict,
+    cached: bool = False,
+    env_id: str = ENV_ID,
 ) -> dict | None:
     """The evaluation document of one row and fleet size (from ``out`` if already there; with
-    ``cached``, None when it is not)."""
+    ``cached``, None when it is not). ``n`` None: ``env_id``'s own fleet (a fixed scenario)."""
     from baselines.data.evaluate import evaluate
 
     spec, shielded = ROWS[name]
-    path = out / f"n{n}" / f"{name.replace('+', '_')}.json"
+    folder = out / (f"n{n}" if n is not None else env_id.split("/")[-1])
+    path = folder / f"{name.replace('+', '_')}.json"
     if path.is_file():
         doc = json.loads(path.read_text())
         if [r["seed"] for r in doc["episodes"]] == seeds:
@@ -119,7 +130,7 @@ def run_row(
         return None
     kwargs = env_kwargs_for(spec, n, fallback)
     target = str(ROOT / spec) if spec.startswith("models/") else spec
-    doc = evaluate(target, ENV_ID, seeds, kwargs, shield=shielded)
+    doc = evaluate(target, env_id, seeds, kwargs, shield=shielded)
     doc["row"] = name
     write_json(path, doc)
     return doc
@@ -129,12 +140,17 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f} %"
 
 
-def table(n: int, docs: dict[str, dict]) -> str:
-    """The Markdown table of one fleet size."""
+def table(n: int | str, docs: dict[str, dict]) -> str:
+    """The Markdown table of one fleet size (or, for a fixed scenario, its env id)."""
     expert = docs.get("expert")
     expert_ms = expert["summary"]["compute_s_median"] * 1e3 if expert else None
+    title = (
+        f"**{n}** (its own fleet; a map never trained on)"
+        if isinstance(n, str)
+        else (f"**{n} robots**" + (" (never trained on)" if n not in (3, 4, 6, 8) else ""))
+    )
     lines = [
-        f"**{n} robots**" + (" (never trained on)" if n not in (3, 4, 6, 8) else ""),
+        title,
         "",
         "| policy | episodes | success [95 % CI] | violations (by cause) | shield acts, % of "
         "steps | compute / episode, ms (median) | of the expert's |",
@@ -166,6 +182,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--rows", default=",".join(ROWS), help=f"rows, from {', '.join(ROWS)}")
     p.add_argument("--out", default="out/learning_tables", help="folder of the results")
     p.add_argument(
+        "--env",
+        default=ENV_ID,
+        help=f"env id (default {ENV_ID}; another id: its own fleet, --sizes unused)",
+    )
+    p.add_argument(
         "--cached", action="store_true", help="only tabulate the results already in --out"
     )
     args = p.parse_args(argv)
@@ -186,17 +207,18 @@ def main(argv: list[str] | None = None) -> None:
     head = commit()
     load0 = os.getloadavg()[0]
     sections = []
-    for n in sizes:
+    generated = args.env == ENV_ID
+    for n in sizes if generated else [None]:
         docs = {}
         for name in rows:
-            doc = run_row(name, n, seeds, out, fallback, args.cached)
+            doc = run_row(name, n, seeds, out, fallback, args.cached, args.env)
             if doc is not None:
                 docs[name] = doc
                 s = doc["summary"]
                 print(f"n={n} {name}: success {s['success_rate']:.2f}", file=sys.stderr)
-        sections.append(table(n, docs))
+        sections.append(table(n if n is not None else args.env, docs))
     text = (
-        f"Commit {head}; {len(seeds)} seeds ({args.seeds}), `{ENV_ID}`, `start_noise=0.1`; load "
+        f"Commit {head}; {len(seeds)} seeds ({args.seeds}), `{args.env}`, `start_noise=0.1`; load "
         f"{load0:.1f} at start, {os.getloadavg()[0]:.1f} at end.\n"
         f"`{command_line('learning_tables.py', argv)}`\n\n" + "\n\n".join(sections) + "\n"
     )

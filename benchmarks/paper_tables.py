@@ -43,6 +43,13 @@ PAPER_TABLE_III = {"gcm": (93.0, 11.0), "standard": (2560.0, 0.4)}  # time s, ac
 
 TABLE_II = ["trrt+neb10", "trrt+neb100", "trrt+nebpaper10", "trrt+nebpaper100", "atrrt"]
 TABLE_III = ["trrt+samples", "trrt-standard+samples", "move3d+samples", "move3d-standard+samples"]
+#: ``--tables III-connect``: the same four with Move3D's connect extension (TRRTParams.extension)
+TABLE_III_CONNECT = [
+    "trrt-connect+samples",
+    "trrt-connect-standard+samples",
+    "move3d-connect+samples",
+    "move3d-connect-standard+samples",
+]
 
 
 def _by_planner(runs: list[dict]) -> dict[str, list[dict]]:
@@ -116,7 +123,7 @@ def table_iii(runs: dict[str, list[dict]], budget: float) -> str:
         "paper acceptance |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for spec in TABLE_III:
+    for spec in TABLE_III + TABLE_III_CONNECT:
         rs = runs.get(spec, [])
         if not rs:
             continue
@@ -126,7 +133,8 @@ def table_iii(runs: dict[str, list[dict]], budget: float) -> str:
         acc = mean(r["acceptance rate"] for r in rs)
         vs = mean(r["valid sample rate"] for r in rs)
         sampler = "standard" if "-standard" in spec else "gcm"
-        preset = "Move3D-like (mono, direct)" if spec.startswith("move3d") else "ours (bi, greedy)"
+        preset = "Move3D-like (mono, direct" if spec.startswith("move3d") else "ours (bi, greedy"
+        preset += ", connect extension)" if "-connect" in spec else ")"
         pt, pa = PAPER_TABLE_III[sampler]
         lines.append(
             f"| {preset} | {sampler} | {len(ok)}/{len(rs)} | {t} | "
@@ -145,7 +153,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--forest-time-limit", type=float, default=120.0, help="forest budget, s")
     ap.add_argument("--out", type=Path, default=None, help="also write the runs here as JSON")
     ap.add_argument("--workers", type=int, default=None, help="runs at once (default: cores)")
-    ap.add_argument("--tables", default="II,III", help="which tables: II, III or II,III")
+    ap.add_argument(
+        "--tables",
+        default="II,III",
+        help="which tables: II, III, III-connect (Table III with Move3D's connect extension)",
+    )
     ap.add_argument("--db", type=Path, default=Path("out/paper_tables.db"))
     ap.add_argument("--quick", action="store_true", help="2 seeds, 10 s budgets")
     args = ap.parse_args(argv)
@@ -153,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         args.seeds, args.time_limit = min(args.seeds, 2), min(args.time_limit, 10.0)
     which = {t.strip() for t in args.tables.split(",")}
     planners = (TABLE_II if "II" in which else []) + (TABLE_III if "III" in which else [])
+    planners += TABLE_III_CONNECT if "III-connect" in which else []
     before = machine_info()
     t0 = time.perf_counter()
     sweep(
@@ -183,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
           f"wall {wall:.0f} s\n")  # fmt: skip
     if "II" in which:
         print(table_ii(runs, args.time_limit) + "\n")
-    if "III" in which:
+    if "III" in which or "III-connect" in which:
         print(table_iii(runs, args.time_limit))
     if forest:
         print("\n" + table_ii(forest, args.forest_time_limit).replace("Table II: academic",

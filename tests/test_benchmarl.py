@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,6 +98,39 @@ def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_
     assert all(0.0 <= p["success_rate"] <= 1.0 and p["episodes"] == 2 for p in curve)
     report = evaluate(str(tmp_path / "mappo_open"), "gcm_env/Open-v1", seeds=[2_000_000])
     assert len(report["episodes"]) == 1 and report["episodes"][0]["steps"] >= 1
+
+    # --init: a second run starts from the first one's checkpoint; at lr 0 its actor is the
+    # first one's exactly. --env-kwargs reach the task (here: episodes end on low lambda2).
+    checkpoint = sorted(Path(result["folder"]).glob("checkpoints/checkpoint_*.pt"))[-1]
+    again = dataclasses.replace(
+        args,
+        frames=600,
+        lr=0.0,
+        init=str(checkpoint),
+        env_kwargs='{"task_config": {"terminate_on_low_lambda2": true}}',
+        out=str(tmp_path / "again"),
+    )
+    train_one(again)
+    a = torch.load(tmp_path / "mappo_open" / "policy.pt", weights_only=False)["state_dict"]
+    b = torch.load(tmp_path / "again" / "policy.pt", weights_only=False)["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    from train.marl import build_experiment
+
+    exp = build_experiment(dataclasses.replace(again, out=str(tmp_path / "built")))
+    base = exp.test_env
+    while not hasattr(base, "vec"):
+        base = base.base_env
+    assert base.vec.task_config.terminate_on_low_lambda2
+
+
+def test_marl_refuses_bad_env_kwargs_and_init_files(tmp_path):
+    from train.marl import Args, build_experiment, load_networks
+
+    for text, match in (("{oops", "not JSON"), ("[1]", "JSON object")):
+        with pytest.raises(ValueError, match=match):
+            build_experiment(Args(task="open", env_kwargs=text, out=str(tmp_path / "x")))
+    with pytest.raises(FileNotFoundError, match="no checkpoint file"):
+        load_networks(None, str(tmp_path / "missing.pt"))
 
 
 def test_benchmarl_command_line_runs_mappo_on_our_task(tmp_path):

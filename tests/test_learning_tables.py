@@ -42,3 +42,19 @@ def test_cached_rows_tabulate_with_compute_shares(tmp_path, capsys):
     assert "| 25.0 |" in lines["| graph+shield"]
     assert "| local" not in lines  # its file holds other seeds: not this table's row
     assert "**10 robots** (never trained on)" in text and "no row evaluated" in text
+
+
+def test_another_env_is_one_table_at_its_own_fleet(tmp_path, monkeypatch):
+    seeds = [3]
+    (tmp_path / "Forest-v1").mkdir()
+    (tmp_path / "Forest-v1" / "graph.json").write_text(json.dumps(_doc(seeds, 0.25, 0.01)))
+    lt.main(["--seeds", "3", "--env", "gcm_env/Forest-v1", "--out", str(tmp_path), "--cached"])
+    text = (tmp_path / "table.md").read_text()
+    assert "`gcm_env/Forest-v1`" in text and "**gcm_env/Forest-v1** (its own fleet" in text
+    assert "robots**" not in text and "| graph (" in text  # --sizes unused
+    # the kwargs of a fixed scenario name no fleet size; RandomForest's do
+    monkeypatch.setattr(lt, "policy_task_config", lambda spec: {})
+    assert lt.env_kwargs_for("expert", None, {"rays": "ring"}) == {
+        "start_noise": 0.1, "task_config": {"rays": "ring"}
+    }  # fmt: skip
+    assert lt.env_kwargs_for("expert", 6, {})["generator_kwargs"] == {"n_robots": 6}

@@ -102,6 +102,8 @@ def test_same_seed_same_path(academic, open_problem):
         ("trrt-mono", {"transition": "original"}),
         ("trrt-mono", {"connect": "direct"}),
         ("trrt-mono", {"goal_climb": False}),
+        ("trrt", {"extension": "connect"}),
+        ("trrt-mono", {"extension": "connect", "connect": "direct", "goal_climb": False}),
     ],
 )
 def test_variants_give_valid_paths(open_problem, planner, overrides):
@@ -137,6 +139,51 @@ def test_mono_greedy_connection_is_deterministic_and_direct_is_the_spec_rule(aca
     )
     assert sd.connect_nodes == 0 and sd.nodes == sd.accepted + 1 + sd.solved
     stats_add_up(sd)
+
+
+def test_connect_extension_goes_past_delta_downhill_and_stays_valid(academic):
+    # Move3D's connect extension: valid paths, deterministic, and some extensions go past the
+    # first delta step (so the tree's edges are longer than delta), none with "step"
+    a, sa = plan_once(academic, 3, time_limit=None, max_iterations=300_000, extension="connect")
+    b, _ = plan_once(academic, 3, time_limit=None, max_iterations=300_000, extension="connect")
+    assert sa.solved and np.array_equal(a, b)
+    assert_plan_ok(academic.scenario, a)
+    stats_add_up(sa)
+    assert sa.extension_steps > 0
+    _, ss = plan_once(academic, 3, time_limit=None, max_iterations=300_000)
+    assert ss.extension_steps == 0
+    with pytest.raises(ValueError, match="extension must be one of"):
+        TRRTParams(extension="jump")
+
+
+def test_connect_extension_stops_at_the_sample_or_before_a_climb(open_problem):
+    planner = make_planner(open_problem, "trrt", extension="connect")
+    sc = open_problem.scenario
+    q0 = np.array(sc.start, dtype=float)
+    s = planner._setup(q0, np.array(sc.goal, dtype=float), None, 10, 0)
+    half = planner.params.delta / 2.0
+    # a pure translation in open space keeps the cost: on to the sample itself, one straight
+    # edge whose samples are the steps' (q0 excluded), the last one the sample
+    shift = np.zeros_like(q0)
+    shift[:, 0] = 2.0
+    first = q0 + shift * (half / 2.0)
+    check = planner.checker.check_motion(q0, first)
+    q_end, whole = planner._extend_on(s, first, q0 + shift, check)
+    assert np.array_equal(q_end, q0 + shift) and whole.valid
+    assert np.allclose(whole.configs[-1], q_end) and len(whole.costs) > len(check.costs)
+    direction = (whole.configs - q0)[..., :3].reshape(len(whole.configs), -1)
+    assert np.allclose(direction / np.linalg.norm(direction, axis=1, keepdims=True),
+                       shift[..., :3].reshape(-1) / np.linalg.norm(shift[..., :3]))  # fmt: skip
+    # spreading the formation lowers lambda2 (the cost climbs): no step past the first
+    centre = q0[:, :3].mean(axis=0)
+    spread = q0.copy()
+    spread[:, :3] = centre + 1.8 * (q0[:, :3] - centre)
+    first = q0 + (spread - q0) * 0.1
+    check = planner.checker.check_motion(q0, first)
+    ends = planner.checker.evaluate(np.stack([first, spread]))
+    assert ends.cost[1] > ends.cost[0]
+    q_end, whole = planner._extend_on(s, first, spread, check)
+    assert np.array_equal(q_end, first) and whole is check
 
 
 def test_original_transition_on_academic(academic):

@@ -71,6 +71,14 @@ class Args:
     """frames between evaluations (BenchMARL's evaluation_interval)"""
     eval_episodes: int = 10
     """episodes per evaluation"""
+    env_kwargs: str = ""
+    """JSON object merged into the task's env kwargs, e.g. '{"task_config":
+    {"terminate_on_low_lambda2": true}}' (training and BenchMARL's evaluations; gcm evaluate
+    runs the registered task)"""
+    init: str = ""
+    """a BenchMARL checkpoint (checkpoints/checkpoint_F.pt of an earlier run, same algorithm,
+    task and model) whose actor and critic start this run; frames, curriculum and optimiser
+    start afresh"""
     out: str = "runs/marl"
     """output folder"""
 
@@ -171,6 +179,8 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
         raise ValueError(f"--task: unknown {args.task!r}; known: {known}") from None
     if args.max_steps:
         task.config["max_steps"] = int(args.max_steps)
+    if args.env_kwargs:
+        task.config["env_kwargs"] = {**task.config.get("env_kwargs", {}), **_json_object(args)}
     models = {"mlp": MlpConfig, "gnn": GnnConfig}
     if args.model not in models:
         raise ValueError(f"--model: must be mlp or gnn, got {args.model!r}")
@@ -209,6 +219,37 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
         config=cfg,
         callbacks=[GcmCallback(args, [] if curve is None else curve)],
     )
+
+
+def _json_object(args: Args) -> dict:
+    import json
+
+    try:
+        value = json.loads(args.env_kwargs)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--env-kwargs: not JSON ({e}): {args.env_kwargs!r}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs: must be a JSON object, got {args.env_kwargs!r}")
+    return value
+
+
+def load_networks(experiment: Any, checkpoint: str) -> None:
+    """Start ``experiment``'s actor and critic from a BenchMARL checkpoint's (the losses hold
+    both; BenchMARL's own restore does the same, plus frames, buffers and the collector)."""
+    import torch
+
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"--init: no checkpoint file {path}")
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    for group, loss in experiment.losses.items():
+        key = f"loss_{group}"
+        if key not in state:
+            raise ValueError(f"--init: {path} has no {key!r} (keys: {sorted(state)})")
+        try:
+            loss.load_state_dict(state[key])
+        except RuntimeError as e:
+            raise ValueError(f"--init: {path} does not fit this experiment: {e}") from None
 
 
 # -------------------------------------------------------------------- the export
@@ -271,6 +312,8 @@ def train_one(args: Args) -> dict:
     curve: list[dict] = []
     t0 = time.time()
     experiment = build_experiment(args, curve)
+    if args.init:
+        load_networks(experiment, args.init)
     experiment.run()
     result = {
         "algorithm": args.algorithm,

@@ -11,8 +11,10 @@ samples of the shooting function; one extra batched validity call per sample bat
 names (:data:`PRESETS`): ``trrt`` (bidirectional T-RRT, GCM shooting, Luby restarts),
 ``trrt-single`` (the same without restarts, the paper's single search), ``trrt-mono``,
 ``move3d`` (the Move3D-like T-RRT: one tree, direct downhill connection to the goal),
-``atrrt``, each with ``-standard`` for standard shooting, and ``ompl-trrt`` (OMPL 1.7's TRRT in
-its own interpreter, :mod:`baselines.bench.ompl_peer`; ``ompl-trrt-discrete`` with OMPL's
+``trrt-connect`` and ``move3d-connect`` (the same with Move3D's connect extension, on toward
+the sample while downhill: ``TRRTParams.extension``), ``atrrt``, each with ``-standard`` for
+standard shooting, and ``ompl-trrt`` (OMPL 1.7's TRRT in its own interpreter,
+:mod:`baselines.bench.ompl_peer`; ``ompl-trrt-discrete`` with OMPL's
 ``DiscreteMotionValidator``).
 """
 
@@ -47,6 +49,9 @@ PRESETS: dict[str, tuple[str, str, dict]] = {
     "trrt-single": ("trrt-single", "gcm", {}),
     "move3d": ("trrt-mono", "gcm", MOVE3D),
     "atrrt": ("atrrt", "gcm", {}),
+    # Move3D's "connect" extension (TRRTParams.extension): on toward the sample while downhill
+    "trrt-connect": ("trrt", "gcm", {"extension": "connect"}),
+    "move3d-connect": ("trrt-mono", "gcm", {**MOVE3D, "extension": "connect"}),
 }
 for _name, (_planner, _, _over) in list(PRESETS.items()):
     PRESETS[f"{_name}-standard"] = (_planner, "standard", _over)

@@ -108,8 +108,9 @@ def add_bench_commands(sub: Any) -> None:
     p.add_argument(
         "--planners",
         required=True,
-        help="comma-separated specs: trrt, trrt-single, trrt-mono, move3d, atrrt (each also "
-        "-standard), ompl-trrt, or module:Class; suffixes +neb[K], +shortcut, +samples",
+        help="comma-separated specs: trrt, trrt-single, trrt-mono, move3d, trrt-connect, "
+        "move3d-connect, atrrt (each also -standard), ompl-trrt, or module:Class; suffixes "
+        "+neb[K], +shortcut, +samples",
     )
     p.add_argument(
         "--scenarios",

@@ -38,6 +38,7 @@ class PlannerStats:
     connect_rejected_invalid: int = 0
     connect_rejected_cost: int = 0
     connect_nodes: int = 0  # nodes added by greedy connection steps
+    extension_steps: int = 0  # extension="connect": steps tried beyond the first
     time_to_first_solution: float | None = None
     iterations_to_first_solution: int | None = None
     elapsed: float = 0.0

@@ -100,6 +100,7 @@ __all__ = [
 
 TRANSITIONS = ("enhanced", "original")
 CONNECTS = ("greedy", "direct")
+EXTENSIONS = ("step", "connect")
 
 #: Spawn-key tag of the restart generators, so that they never coincide with the children a
 #: caller spawns from the same seed (the pipeline spawns planner, NEB and shortcut ones).
@@ -192,6 +193,14 @@ class TRRTParams:
             tree's transition test, until it reaches the node or a step fails (at most
             ``max_connect_steps``); mono, the tree extends the same way from the new node
             toward the goal (see the module docstring for why this is the mono default).
+        extension: how far one iteration extends toward its sample. ``"step"`` (default, the
+            spec's and OMPL's ``TRRT``): one step of at most ``delta``. ``"connect"``: Move3D's
+            cost-space connect (``TransitionExpansion::expandCostConnect`` of
+            libmove3d-planners, the planner the paper ran): after the first step passes every
+            test, keep stepping toward the sample while each step is valid and does not climb
+            (a first step that climbs ends the extension), and add one node where it stops, the
+            sample itself when it is reached. The new edge is the straight path from the near
+            node, checked step by step.
         goal_climb: mono greedy connection only: a step whose end costs at most the goal's cost
             (``+ connect_tolerance``) is accepted without the transition test (default True).
             Every path must climb to the goal's cost, so such a climb is no detour and crosses
@@ -244,6 +253,7 @@ class TRRTParams:
     transition: str = "enhanced"
     bidirectional: bool = True
     connect: str = "greedy"
+    extension: str = "step"
     connect_factor: float = 3.0
     max_connect_steps: int = 50
     goal_climb: bool = True
@@ -271,6 +281,8 @@ class TRRTParams:
             raise ValueError(f"transition must be one of {TRANSITIONS}, got {self.transition!r}")
         if self.connect not in CONNECTS:
             raise ValueError(f"connect must be one of {CONNECTS}, got {self.connect!r}")
+        if self.extension not in EXTENSIONS:
+            raise ValueError(f"extension must be one of {EXTENSIONS}, got {self.extension!r}")
         if self.max_connect_steps < 1:
             raise ValueError(f"max_connect_steps must be >= 1, got {self.max_connect_steps}")
         if not self.connect_factor >= 0:
@@ -597,7 +609,9 @@ class TRRT:
                     q_new_i, reached_i = self.space.steer(tree.q[near[i]], q_rand[i], p.delta)
                     q_new[i], reached[i] = q_new_i, reached_i
                     end_valid[i] = self.checker.is_valid(q_new_i)
-            self._iterate(s, ti, int(near[i]), q_new[i], bool(reached[i]), bool(end_valid[i]))
+            self._iterate(
+                s, ti, int(near[i]), q_new[i], bool(reached[i]), bool(end_valid[i]), q_rand[i]
+            )
             if s.connection is not None and self._stop_on_connection():
                 return ""
         return ""
@@ -614,9 +628,17 @@ class TRRT:
         return np.stack([self.sampler.sample(rng) for _ in range(k)])
 
     def _iterate(
-        self, s: _Search, ti: int, near: int, q_new: np.ndarray, reached: bool, end_valid: bool
+        self,
+        s: _Search,
+        ti: int,
+        near: int,
+        q_new: np.ndarray,
+        reached: bool,
+        end_valid: bool,
+        q_rand: np.ndarray | None = None,
     ) -> int | None:
-        """Phases 4-8 of one iteration on tree ``ti``; returns the new node or None."""
+        """Phases 4-8 of one iteration on tree ``ti``; returns the new node or None.
+        ``q_rand`` (the sample) is needed by ``extension="connect"`` only."""
         p = self.params
         st = s.stats
         st.iterations += 1
@@ -650,6 +672,11 @@ class TRRT:
             st.rejected_transition += 1
             return None
 
+        # 6b. Move3D's connect extension: on toward the sample while valid and not climbing.
+        if p.extension == "connect" and not reached and c_new <= c_near and q_rand is not None:
+            q_new, check = self._extend_on(s, q_new, q_rand, check)
+            c_new = check.end_cost
+
         # 7. Add the node.
         new = tree.add(q_new, c_new, float(check.lambda2[-1]), near, s.new_gid())
         if reached:
@@ -661,6 +688,38 @@ class TRRT:
         if s.connection is None:
             self._try_connect(s, ti, new)
         return new
+
+    def _extend_on(
+        self, s: _Search, q: np.ndarray, q_rand: np.ndarray, check: MotionCheck
+    ) -> tuple[np.ndarray, MotionCheck]:
+        """Steps of ``delta`` from ``q`` (the accepted first step, whose local path is
+        ``check``) toward ``q_rand``, each valid and no costlier than the one before, until
+        the sample is reached, a step fails, or ``max_connect_steps``. Returns the furthest
+        configuration and the check of the whole straight path to it (the steps' samples,
+        concatenated: they lie on that path, at the checker's resolution)."""
+        p = self.params
+        parts = [check]
+        for _ in range(p.max_connect_steps):
+            if s.out_of_time():
+                break
+            q_step, reached = self.space.steer(q, q_rand, p.delta)
+            step = self.checker.check_motion(q, q_step)
+            s.stats.extension_steps += 1
+            if not step.valid or step.end_cost > parts[-1].end_cost + p.connect_tolerance:
+                break
+            parts.append(step)
+            q = q_step
+            if reached:
+                break
+        if len(parts) == 1:
+            return q, check
+        return q, MotionCheck(
+            valid=True,
+            configs=np.concatenate([c.configs for c in parts]),
+            costs=np.concatenate([c.costs for c in parts]),
+            lambda2=np.concatenate([c.lambda2 for c in parts]),
+            first_invalid=-1,
+        )
 
     def _on_node_added(self, s: _Search, ti: int, new: int, parent: int, check: MotionCheck):
         """Hook for subclasses (AT-RRT adds graph edges and cycles)."""
