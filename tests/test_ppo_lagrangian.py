@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -47,3 +48,34 @@ def test_a_tiny_lagrangian_run_keeps_the_multiplier_and_exports_for_gcm_evaluate
     assert all(p["lam"] >= 0.5 for p in curve)  # cost_limit 0: the multiplier never falls
     report = evaluate(str(out), "gcm_env/Open-v1", seeds=[2_000_000])
     assert report["episodes"][0]["steps"] >= 1
+
+
+def test_env_kwargs_reach_the_env_and_the_curriculum_rises(tmp_path, monkeypatch):
+    import gymnasium as gym
+
+    made = []
+    real = gym.make_vec
+
+    def spy(*a, **kw):
+        made.append(real(*a, **kw))
+        return made[-1]
+
+    monkeypatch.setattr(gym, "make_vec", spy)
+    args = Args(
+        env_id="gcm_env/Open-v1",
+        total_timesteps=256,
+        num_envs=2,
+        num_steps=64,
+        num_minibatches=2,
+        update_epochs=1,
+        hidden=(16,),
+        env_kwargs='{"curriculum": {"difficulty": 0.0}}',
+        curriculum_fraction=0.5,
+        out=str(tmp_path / "c"),
+    )
+    train(args)
+    # difficulty 0 at the first rollout, 1 from the half of the steps on
+    assert made and made[0].curriculum is not None
+    assert made[0].curriculum.difficulty == 1.0
+    with pytest.raises(ValueError, match="--env-kwargs: must be a JSON object"):
+        train(dataclasses.replace(args, env_kwargs="[1]"))

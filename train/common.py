@@ -111,6 +111,19 @@ def run_seeds(train_one: Callable[[Any], dict], args: Any, runner: dict) -> list
     return results
 
 
+def json_object(text: str, option: str) -> dict[str, Any]:
+    """The JSON object of a command-line option (``""``: none); one clear error otherwise."""
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{option}: not JSON ({e}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{option}: must be a JSON object, got {text!r}")
+    return value
+
+
 def write_json(path: str | Path, obj: Any) -> None:
     """``obj`` as indented JSON at ``path`` (folders made), atomically."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)

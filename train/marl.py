@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script 
 
 from benchmarl.experiment.callback import Callback  # noqa: E402
 
-from train.common import command_line, write_json  # noqa: E402
+from train.common import command_line, json_object, write_json  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -180,7 +180,8 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
     if args.max_steps:
         task.config["max_steps"] = int(args.max_steps)
     if args.env_kwargs:
-        task.config["env_kwargs"] = {**task.config.get("env_kwargs", {}), **_json_object(args)}
+        extra = json_object(args.env_kwargs, "--env-kwargs")
+        task.config["env_kwargs"] = {**task.config.get("env_kwargs", {}), **extra}
     models = {"mlp": MlpConfig, "gnn": GnnConfig}
     if args.model not in models:
         raise ValueError(f"--model: must be mlp or gnn, got {args.model!r}")
@@ -219,18 +220,6 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
         config=cfg,
         callbacks=[GcmCallback(args, [] if curve is None else curve)],
     )
-
-
-def _json_object(args: Args) -> dict:
-    import json
-
-    try:
-        value = json.loads(args.env_kwargs)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"--env-kwargs: not JSON ({e}): {args.env_kwargs!r}") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"--env-kwargs: must be a JSON object, got {args.env_kwargs!r}")
-    return value
 
 
 def load_networks(experiment: Any, checkpoint: str) -> None:

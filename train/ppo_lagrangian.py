@@ -39,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script 
 
 import gcm_env  # noqa: E402,F401 - registers the ids
 from baselines.policies.policy_nets import CentralMLP, save_policy_file  # noqa: E402
-from train.common import command_line, parse_args, write_json  # noqa: E402
+from train.common import command_line, json_object, parse_args, write_json  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,10 @@ class Args:
     """gradient clip"""
     hidden: tuple[int, ...] = (256, 256)
     """hidden layers of the actor and the critics"""
+    env_kwargs: str = ""
+    """JSON object of gymnasium.make_vec kwargs, e.g. '{"curriculum": {"difficulty": 0}}'"""
+    curriculum_fraction: float = 0.5
+    """with a start curriculum: its difficulty rises from 0 to 1 over this share of the steps"""
     out: str = "runs/ppo_lagrangian"
     """output folder"""
 
@@ -145,7 +149,9 @@ def train(args: Args) -> dict:
         num_envs=args.num_envs,
         vectorization_mode="vector_entry_point",
         autoreset_mode="same_step",
+        **json_object(args.env_kwargs, "--env-kwargs"),
     )
+    curriculum = getattr(envs, "curriculum", None) is not None
     obs_dim = envs.single_observation_space.shape[0]
     act_dim = envs.single_action_space.shape[0]
     agent = Agent(obs_dim, act_dim, args.hidden)
@@ -161,6 +167,9 @@ def train(args: Args) -> dict:
     out = Path(args.out)
     write_json(out / "args.json", {"args": dataclasses.asdict(args), "command": command_line()})
     while steps < args.total_timesteps:
+        if curriculum:  # as train/marl.py: starts move back along the path as training goes
+            span = max(1.0, args.curriculum_fraction * args.total_timesteps)
+            envs.set_curriculum_difficulty(min(1.0, steps / span))
         ended = {"ret": [], "cost": [], "success": []}
         for t in range(t_):
             with torch.no_grad():
