@@ -123,6 +123,31 @@ def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_
     assert base.vec.task_config.terminate_on_low_lambda2
 
 
+def test_mappo_with_benchmarl_gnn_model_runs_on_our_task(tmp_path):
+    """BenchMARL's GNN actor (torch-geometric, in the marl extra) on OPEN: it trains and
+    evaluates; only MLP actors are exported (no policy.pt)."""
+    pytest.importorskip("torch_geometric")
+    from train.marl import Args, train_one
+
+    args = Args(
+        task="open",
+        model="gnn",
+        frames=1200,
+        frames_per_batch=600,
+        n_envs=6,
+        minibatch=300,
+        epochs=1,
+        max_steps=30,
+        eval_every=600,
+        eval_episodes=2,
+        out=str(tmp_path / "gnn"),
+    )
+    result = train_one(args)
+    assert result["frames"] == 1200 and "policy" not in result
+    curve = json.loads((tmp_path / "gnn" / "curve.json").read_text())
+    assert [p["env_steps"] for p in curve] == [600, 1200]
+
+
 def test_marl_refuses_bad_env_kwargs_and_init_files(tmp_path):
     from train.marl import Args, build_experiment, load_networks
 
