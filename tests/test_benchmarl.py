@@ -73,24 +73,22 @@ def test_pettingzoo_path_gives_the_native_episodes():
     assert torch.equal(a["agents", "observation"], b["agents", "observation"][0])
 
 
+def tiny_args(**overrides):
+    """train/marl.py's arguments for a 1 200-frame MAPPO run on OPEN (30-step episodes)."""
+    from train.marl import Args
+
+    base = dict(task="open", frames=1200, frames_per_batch=600, n_envs=6, minibatch=300,
+                epochs=1, max_steps=30, eval_every=600, eval_episodes=2)  # fmt: skip
+    return Args(**{**base, **overrides})
+
+
 def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_path):
     """A tiny BenchMARL MAPPO run on OPEN (train/marl.py): the curve, and an exported actor
     that gives BenchMARL's deterministic actions and runs under gcm evaluate."""
     from baselines.data.evaluate import evaluate
-    from train.marl import Args, train_one
+    from train.marl import train_one
 
-    args = Args(
-        task="open",
-        frames=1200,
-        frames_per_batch=600,
-        n_envs=6,
-        minibatch=300,
-        epochs=1,
-        max_steps=30,
-        eval_every=600,
-        eval_episodes=2,
-        out=str(tmp_path / "mappo_open"),
-    )
+    args = tiny_args(out=str(tmp_path / "mappo_open"))
     result = train_one(args)  # export_actor raises if the export differs from the policy
     assert result["frames"] == 1200
     curve = json.loads((tmp_path / "mappo_open" / "curve.json").read_text())
@@ -127,21 +125,9 @@ def test_mappo_with_benchmarl_gnn_model_runs_on_our_task(tmp_path):
     """BenchMARL's GNN actor (torch-geometric, in the marl extra) on OPEN: it trains and
     evaluates; only MLP actors are exported (no policy.pt)."""
     pytest.importorskip("torch_geometric")
-    from train.marl import Args, train_one
+    from train.marl import train_one
 
-    args = Args(
-        task="open",
-        model="gnn",
-        frames=1200,
-        frames_per_batch=600,
-        n_envs=6,
-        minibatch=300,
-        epochs=1,
-        max_steps=30,
-        eval_every=600,
-        eval_episodes=2,
-        out=str(tmp_path / "gnn"),
-    )
+    args = tiny_args(model="gnn", out=str(tmp_path / "gnn"))
     result = train_one(args)
     assert result["frames"] == 1200 and "policy" not in result
     curve = json.loads((tmp_path / "gnn" / "curve.json").read_text())

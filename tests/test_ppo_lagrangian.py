@@ -12,6 +12,13 @@ torch = pytest.importorskip("torch")
 from train.ppo_lagrangian import Args, gae, train  # noqa: E402
 
 
+def tiny_args(**overrides) -> Args:
+    """A 256-step run on Open-v1: 2 fleets, 2 rollouts of 64 steps, one epoch."""
+    base = dict(env_id="gcm_env/Open-v1", total_timesteps=256, num_envs=2, num_steps=64,
+                num_minibatches=2, update_epochs=1)  # fmt: skip
+    return Args(**{**base, **overrides})
+
+
 def test_gae_matches_a_hand_computation_and_cuts_at_episode_ends():
     rewards = torch.tensor([[1.0], [2.0], [3.0]])
     values = torch.tensor([[0.5], [0.25], [1.0]])
@@ -29,18 +36,7 @@ def test_a_tiny_lagrangian_run_keeps_the_multiplier_and_exports_for_gcm_evaluate
     from baselines.data.evaluate import evaluate
 
     out = tmp_path / "lag"
-    args = Args(
-        env_id="gcm_env/Open-v1",
-        total_timesteps=256,
-        num_envs=2,
-        num_steps=64,
-        num_minibatches=2,
-        update_epochs=1,
-        cost_limit=0.0,
-        lam_init=0.5,
-        hidden=(32, 32),
-        out=str(out),
-    )
+    args = tiny_args(cost_limit=0.0, lam_init=0.5, hidden=(32, 32), out=str(out))
     result = train(args)
     curve = json.loads((out / "curve.json").read_text())
     assert [p["env_steps"] for p in curve] == [128, 256]
@@ -61,13 +57,7 @@ def test_env_kwargs_reach_the_env_and_the_curriculum_rises(tmp_path, monkeypatch
         return made[-1]
 
     monkeypatch.setattr(gym, "make_vec", spy)
-    args = Args(
-        env_id="gcm_env/Open-v1",
-        total_timesteps=256,
-        num_envs=2,
-        num_steps=64,
-        num_minibatches=2,
-        update_epochs=1,
+    args = tiny_args(
         hidden=(16,),
         env_kwargs='{"curriculum": {"difficulty": 0.0}}',
         curriculum_fraction=0.5,
