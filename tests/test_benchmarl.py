@@ -88,18 +88,19 @@ def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_
     from baselines.data.evaluate import evaluate
     from train.marl import train_one
 
-    args = tiny_args(out=str(tmp_path / "mappo_open"))
+    args = tiny_args(export="last", out=str(tmp_path / "mappo_open"))
     result = train_one(args)  # export_actor raises if the export differs from the policy
     assert result["frames"] == 1200
     curve = json.loads((tmp_path / "mappo_open" / "curve.json").read_text())
     assert [p["env_steps"] for p in curve] == [600, 1200]
+    assert result["exported"] == curve[-1]
     assert all(0.0 <= p["success_rate"] <= 1.0 and p["episodes"] == 2 for p in curve)
     report = evaluate(str(tmp_path / "mappo_open"), "gcm_env/Open-v1", seeds=[2_000_000])
     assert len(report["episodes"]) == 1 and report["episodes"][0]["steps"] >= 1
 
     # --init: a second run starts from the first one's checkpoint; at lr 0 its actor is the
     # first one's exactly. --env-kwargs reach the task (here: episodes end on low lambda2).
-    checkpoint = sorted(Path(result["folder"]).glob("checkpoints/checkpoint_*.pt"))[-1]
+    checkpoint = Path(result["folder"]) / "checkpoints" / "checkpoint_1200.pt"  # the last
     again = dataclasses.replace(
         args,
         frames=600,
@@ -119,6 +120,27 @@ def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_
     while not hasattr(base, "vec"):
         base = base.base_env
     assert base.vec.task_config.terminate_on_low_lambda2
+
+
+def test_export_best_writes_the_actor_of_the_best_evaluation(tmp_path):
+    """--export best (the default) writes the actor of the evaluation with the highest
+    success, then return: the same weights as that evaluation's checkpoint."""
+    from train.marl import build_experiment, export_actor, load_networks, train_one
+
+    args = tiny_args(frames=1800, out=str(tmp_path / "best"))
+    result = train_one(args)
+    curve = json.loads((tmp_path / "best" / "curve.json").read_text())
+    best = max(curve, key=lambda p: (p["success_rate"], p["return"]))  # first of equals
+    assert result["exported"] == best
+    saved = torch.load(tmp_path / "best" / "policy.pt", weights_only=False)
+    assert saved["meta"]["exported"]["env_steps"] == best["env_steps"]
+    checkpoint = Path(result["folder"]) / "checkpoints" / f"checkpoint_{best['env_steps']}.pt"
+    fresh = build_experiment(dataclasses.replace(args, out=str(tmp_path / "fresh")))
+    load_networks(fresh, str(checkpoint))
+    want = export_actor(fresh).state_dict()
+    assert all(torch.equal(want[k], saved["state_dict"][k]) for k in want)
+    with pytest.raises(ValueError, match="--export: must be best or last"):
+        train_one(dataclasses.replace(args, export="first"))
 
 
 def test_mappo_with_benchmarl_gnn_model_runs_on_our_task(tmp_path):

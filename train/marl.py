@@ -24,6 +24,7 @@ folder (CSV logs, checkpoints).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 import sys
@@ -79,6 +80,9 @@ class Args:
     """a BenchMARL checkpoint (checkpoints/checkpoint_F.pt of an earlier run, same algorithm,
     task and model) whose actor and critic start this run; frames, curriculum and optimiser
     start afresh"""
+    export: str = "best"
+    """which actor policy.pt holds: best (the evaluation with the highest success rate, then
+    return, as SB3's EvalCallback keeps best_model) or last (the end of training)"""
     out: str = "runs/marl"
     """output folder"""
 
@@ -130,6 +134,11 @@ def _episode_stats(rollouts: list) -> dict[str, float]:
     }
 
 
+def _rank(point: dict) -> tuple[float, float]:
+    """How evaluations compare for ``--export best``: success first, then return."""
+    return (point["success_rate"], point["return"])
+
+
 class GcmCallback(Callback):
     """Start curriculum on the collector's env, none on the evaluation env (the real task),
     and the learning curve (``curve.json``). Top level: BenchMARL pickles its callbacks."""
@@ -137,6 +146,7 @@ class GcmCallback(Callback):
     def __init__(self, args: Args, curve: list[dict]) -> None:
         super().__init__()
         self.args, self.curve, self.start = args, curve, time.time()
+        self.best: tuple[dict, dict] | None = None  # (curve point, policy state) of the best
 
     def on_setup(self) -> None:
         _drop_curriculum(self.experiment.test_env)
@@ -155,6 +165,8 @@ class GcmCallback(Callback):
         point = {"env_steps": int(self.experiment.total_frames), **_episode_stats(rollouts)}
         point["wall_s"] = round(time.time() - self.start, 1)
         self.curve.append(point)
+        if self.best is None or _rank(point) > _rank(self.best[0]):
+            self.best = (point, copy.deepcopy(self.experiment.policy.state_dict()))
         write_json(Path(self.args.out) / "curve.json", self.curve)  # as train/ppo.py's
         print(f"eval at {point['env_steps']} frames: {point}", flush=True)
 
@@ -201,6 +213,7 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
     cfg.loggers = ["csv"]
     cfg.create_json = True
     cfg.checkpoint_at_end = True
+    cfg.checkpoint_interval = int(args.eval_every)  # a checkpoint per curve point
     Path(args.out).mkdir(parents=True, exist_ok=True)
     cfg.save_folder = str(Path(args.out))
     model = models[args.model]
@@ -298,12 +311,19 @@ def train_one(args: Args) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "args.json", {"args": dataclasses.asdict(args), "command": command_line()})
+    if args.export not in ("best", "last"):
+        raise ValueError(f"--export: must be best or last, got {args.export!r}")
     curve: list[dict] = []
     t0 = time.time()
     experiment = build_experiment(args, curve)
     if args.init:
         load_networks(experiment, args.init)
     experiment.run()
+    callback = next(c for c in experiment.callbacks if isinstance(c, GcmCallback))
+    exported = curve[-1] if curve else None
+    if args.export == "best" and callback.best is not None:
+        exported, state = callback.best
+        experiment.policy.load_state_dict(state)
     result = {
         "algorithm": args.algorithm,
         "task": args.task,
@@ -311,11 +331,13 @@ def train_one(args: Args) -> dict:
         "frames": int(experiment.total_frames),
         "wall_s": round(time.time() - t0, 1),
         "final": curve[-1] if curve else None,
+        "exported": exported,
         "folder": str(experiment.folder_name),
     }
     if args.model == "mlp" and args.algorithm.lower() in ("mappo", "ippo"):
         net = export_actor(experiment)
         meta = {"view": "per_robot", "method": args.algorithm.lower(), "command": command_line()}
+        meta["exported"] = {"which": args.export, **(exported or {})}
         save_policy_file(out / "policy.pt", net, {**meta, "task": args.task})
         result["policy"] = str(out / "policy.pt")
     write_json(out / "result.json", result)
