@@ -3,6 +3,7 @@ the per-env path on fixed actions (autoresets included), seeding, the curriculum
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import gymnasium as gym
@@ -125,6 +126,11 @@ def test_threaded_measurement_is_identical(env_id):
         np.testing.assert_array_equal(r1, r2)
         np.testing.assert_array_equal(d1, d2)
         assert [i["min_clearance"] for i in i1] == [i["min_clearance"] for i in i2]
+    q = threaded.venv.world.dynamics.q
+    m1, m2 = threaded.venv.world.measure(q), serial.venv.world.measure(q)
+    for f in dataclasses.fields(m1):
+        a, c = getattr(m1, f.name), getattr(m2, f.name)
+        assert (a is None and c is None) or (a.shape == c.shape and np.array_equal(a, c)), f.name
 
 
 def _native_kwargs(env_id, kw):
