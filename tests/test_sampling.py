@@ -99,3 +99,106 @@ def test_bad_parameters():
         GCMSampler(tiny, D=2.5, r_in=2.0, max_redraws=32, max_restarts=2).sample(
             np.random.default_rng(0)
         )
+
+
+# ------------------------------------------------------------------ the formation sampler
+
+
+def _formation(space, share=1.0, sigma=0.0, base=None):
+    from baselines.planning.sampling import FormationParams, FormationSampler
+
+    base = base if base is not None else StandardSampler(space)
+    return FormationSampler(base, space, FormationParams(share=share, sigma=sigma))
+
+
+def _endpoints(space, rng):
+    start = StandardSampler(space).sample(rng)
+    start[:, :3] = 0.5 * (space.lo + space.hi) + rng.uniform(-1, 1, (space.n_robots, 3))
+    goal = start.copy()
+    goal[:, :3] = goal[::-1, :3]  # another shape: the robots' places swapped
+    return start, goal
+
+
+def test_formation_samples_are_the_start_or_goal_shape_moved_inside_the_bounds():
+    space = FleetSpace(n_robots=6, lo=np.zeros(3), hi=np.array([20.0, 15.0, 5.0]))
+    rng = np.random.default_rng(0)
+    start, goal = _endpoints(space, rng)
+    smp = _formation(space)
+    with pytest.raises(RuntimeError, match="prepare"):
+        smp.sample_batch(rng, 1)
+    smp.prepare(start, goal)
+    q = smp.sample_batch(rng, 200)
+    assert q.shape == (200, 6, 4)
+    assert np.all(q[..., :3] >= space.lo) and np.all(q[..., :3] <= space.hi)
+    shapes = [e[:, :3] - e[:, :3].mean(0) for e in (start, goal)]
+    got = q[..., :3] - q[..., :3].mean(1, keepdims=True)
+    is_start = np.all(np.isclose(got, shapes[0]), axis=(1, 2))
+    is_goal = np.all(np.isclose(got, shapes[1]), axis=(1, 2))
+    assert np.all(is_start | is_goal) and is_start.any() and is_goal.any()
+    np.testing.assert_array_equal(
+        q[is_start, :, 3], np.broadcast_to(start[:, 3], (is_start.sum(), 6))
+    )
+    # the centroids spread over the bounds, and the same generator gives the same samples
+    assert np.ptp(q[..., 0].mean(1)) > 10.0
+    smp2 = _formation(space)
+    smp2.prepare(start, goal)
+    np.testing.assert_array_equal(
+        smp2.sample_batch(np.random.default_rng(3), 50),
+        smp.sample_batch(np.random.default_rng(3), 50),
+    )
+
+
+def test_formation_share_jitter_plane_and_a_shape_wider_than_the_bounds():
+    space = FleetSpace(n_robots=4, lo=np.zeros(3), hi=np.array([3.0, 3.0, 2.0]), fixed_height=1.0)
+    start = np.array(
+        [[0.1, 0.1, 1.0, 0.0], [2.9, 0.1, 1.0, 0.0], [0.1, 2.9, 1.0, 0.0], [2.9, 2.9, 1.0, 0.0]]
+    )
+    start[:, 0] *= 2.0  # 5.8 m wide in x: wider than the bounds
+    smp = _formation(space, share=1.0, sigma=0.2)
+    smp.prepare(start, start)
+    q = smp.sample_batch(np.random.default_rng(1), 100)
+    assert np.all(q[..., 2] == 1.0)
+    assert np.all(q[..., :3] >= space.lo) and np.all(q[..., :3] <= space.hi)
+    assert np.std(q[..., 1] - q[:, :1, 1]) > 0.05  # jittered, not rigid
+    # share 0: the base sampler's samples
+    base = StandardSampler(space)
+    none = _formation(space, share=0.0, base=base)
+    none.prepare(start, start)
+    a = none.sample_batch(np.random.default_rng(2), 20)
+    np.testing.assert_array_equal(a, base.sample_batch(np.random.default_rng(2), 20))
+
+
+def test_formation_settings_and_the_automatic_rule():
+    from baselines.planning.sampling import FormationParams, formation_params
+
+    assert formation_params(None, 15) is None
+    assert formation_params(None, 16) == FormationParams()
+    assert formation_params(True, 2) == FormationParams()
+    assert formation_params(False, 64) is None
+    assert formation_params(FormationParams(min_robots=4), 4).min_robots == 4
+    for bad in (dict(share=1.5), dict(sigma=-1.0), dict(min_robots=0)):
+        with pytest.raises(ValueError, match="FormationParams"):
+            FormationParams(**bad)
+    space = FleetSpace(n_robots=3, lo=np.zeros(3), hi=np.ones(3))
+    with pytest.raises(ValueError, match=r"\(3, 4\)"):
+        _formation(space).prepare(np.zeros((2, 4)), np.zeros((2, 4)))
+
+
+def test_large_generated_forest_is_solved_with_the_formation_sampler():
+    """A 24-robot generated forest (issue 18): the planner wraps its sampler by itself from 16
+    robots on, and finds a path within an iteration budget (without the formation sampler
+    this seed took 18 261 iterations when it was added)."""
+    from baselines.planning.pipeline import make_planner
+    from baselines.planning.sampling import FormationSampler
+    from gcm_env.generate import generate_forest
+
+    problem = build_problem(generate_forest(1, n_robots=24))
+    planner = make_planner(problem, "trrt", "gcm")
+    assert isinstance(planner.sampler, FormationSampler)
+    assert not isinstance(
+        make_planner(problem, "trrt", "gcm", formation=False).sampler, FormationSampler
+    )
+    sc = problem.scenario
+    res = planner.solve(sc.start, sc.goal, max_iterations=3000, rng=np.random.default_rng(0))
+    assert res.solved, res.stats.stop_reason
+    assert problem.checker.check_path(np.asarray(res.path))[0]

@@ -276,6 +276,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         limits=TrajectoryLimits(v_max=args.v_max, a_max=args.a_max),
         planner_overrides={} if args.delta is None else {"delta": args.delta},
         guide=False if getattr(args, "no_guide", False) else None,
+        formation={"auto": None, "on": True, "off": False}[getattr(args, "formation", "auto")],
     )
     scenario = load_scenario(args.scenario)
     _refuse_still_fleet(scenario)
@@ -476,6 +477,13 @@ def add_commands(parser: argparse.ArgumentParser) -> None:
         "--no-guide",
         action="store_true",
         help="planar scenarios: plan without the workspace guide (baselines/planning/guide.py)",
+    )
+    p.add_argument(
+        "--formation",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="mix the fleet's own formation, moved elsewhere, into the samples "
+        "(baselines/planning/sampling.py FormationSampler); auto: from 16 robots on",
     )
     p.add_argument(
         "--resolution",

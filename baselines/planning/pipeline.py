@@ -28,7 +28,13 @@ from baselines.planning.atrrt import ATRRT, ATRRTParams
 from baselines.planning.cost import GCMObjective
 from baselines.planning.defaults import MARGIN, RESOLUTION
 from baselines.planning.guide import GuidedSampler, GuideParams
-from baselines.planning.sampling import Sampler, make_sampler
+from baselines.planning.sampling import (
+    FormationParams,
+    FormationSampler,
+    Sampler,
+    formation_params,
+    make_sampler,
+)
 from baselines.planning.simplify import SimplifyConfig, simplify
 from baselines.planning.space import FleetSpace, wrap_angle
 from baselines.planning.trajectory import (
@@ -153,6 +159,7 @@ def make_planner(
     params: TRRTParams | ATRRTParams | None = None,
     *,
     guide: bool | GuideParams | None = None,
+    formation: bool | FormationParams | None = None,
     **overrides,
 ) -> TRRT:
     """A planner by name: ``trrt`` (bidirectional T-RRT, Luby restarts), ``trrt-mono``,
@@ -164,6 +171,12 @@ def make_planner(
     guide path; :func:`guided`): ``None`` (default) or ``True`` with the default
     :class:`~baselines.planning.guide.GuideParams`, a ``GuideParams`` for others, ``False`` for
     none. A sampler passed as an object is used as it is, and 3D scenarios never get a guide.
+    ``formation``: a sampler given by name is wrapped in a
+    :class:`~baselines.planning.sampling.FormationSampler` (a share of the samples are the
+    fleet's start or goal formation elsewhere;
+    :func:`~baselines.planning.sampling.formation_params`): ``None`` (default) from
+    ``FormationParams.min_robots`` (16) robots on, ``True`` always, ``False`` never, a
+    ``FormationParams`` with its settings.
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; expected one of {', '.join(PLANNERS)}")
@@ -175,6 +188,9 @@ def make_planner(
     gp = guided(guide, problem.space) if isinstance(sampler, str) else None
     if gp is not None and gp.fraction > 0:
         smp = GuidedSampler(smp, problem.model, problem.space, gp)
+    fp = formation_params(formation, problem.space.n_robots) if isinstance(sampler, str) else None
+    if fp is not None and fp.share > 0:
+        smp = FormationSampler(smp, problem.space, fp)
     if planner == "atrrt":
         prm = params if params is not None else ATRRTParams()
         if not isinstance(prm, ATRRTParams):
@@ -358,6 +374,10 @@ class PipelineConfig:
             ``None`` (default): on planar scenarios only, with ``guide_params``; ``True``: the
             same; ``False``: off. 3D scenarios never use it.
         guide_params: its settings (:class:`~baselines.planning.guide.GuideParams`).
+        formation: the formation sampler for large fleets (:func:`make_planner`):
+            ``None`` (default): from ``formation_params.min_robots`` robots on; ``True``: at
+            any fleet size; ``False``: off.
+        formation_params: its settings (:class:`~baselines.planning.sampling.FormationParams`).
     """
 
     planner: str = "trrt"
@@ -374,6 +394,8 @@ class PipelineConfig:
     planner_overrides: Mapping[str, Any] = field(default_factory=lambda: {"relabel_samples": True})
     guide: bool | None = None
     guide_params: GuideParams = field(default_factory=GuideParams)
+    formation: bool | None = None
+    formation_params: FormationParams = field(default_factory=FormationParams)
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -410,11 +432,23 @@ class PipelineConfig:
         d = asdict(self)
         d["planner_overrides"] = dict(self.planner_overrides)
         d["guide_params"] = self.guide_params.to_dict()
+        d["formation_params"] = self.formation_params.to_dict()
         return d
 
     def planner_guide(self) -> GuideParams | bool:
         """What :func:`make_planner` gets as ``guide``: the settings, or False when off."""
         return False if self.guide is False else self.guide_params
+
+    def planner_formation(self) -> FormationParams | bool:
+        """What :func:`make_planner` gets as ``formation``: the settings (from one robot on
+        when ``formation`` is True), or False when off."""
+        if self.formation is False:
+            return False
+        return (
+            replace(self.formation_params, min_robots=1)
+            if self.formation
+            else self.formation_params
+        )
 
 
 @dataclass
@@ -557,6 +591,7 @@ def run_pipeline(
         cfg.planner,
         cfg.sampler,
         guide=cfg.planner_guide(),
+        formation=cfg.planner_formation(),
         **dict(cfg.planner_overrides),
     )
     stats["params"]["planner_params"] = planner.params.to_dict()

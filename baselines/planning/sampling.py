@@ -9,13 +9,17 @@
   robots in communication range (requirement 1) and apart (requirement 4), which is why most
   samples are near-valid. Default ``r_in = d_m`` as the paper says (``dxy_min`` is the
   stricter alternative).
+* :class:`FormationSampler` mixes into another sampler's samples the fleet's own formation (the
+  start's or the goal's shape) moved to a random place: for large fleets, where a step toward
+  a GCM chain scrambles the formation and almost always breaks it (see its docstring).
 
-Both take a ``numpy.random.Generator`` in ``sample`` and keep no random state of their own.
+All take a ``numpy.random.Generator`` in ``sample`` and keep no random state of their own.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import asdict, dataclass
 from typing import Protocol
 
 import numpy as np
@@ -192,6 +196,123 @@ class GCMSampler:
                 return cand[inside.argmax()]
             drawn += self.batch
         return None
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        """One configuration (N, 4)."""
+        return self.sample_batch(rng, 1)[0]
+
+
+@dataclass(frozen=True)
+class FormationParams:
+    """Settings of :class:`FormationSampler`.
+
+    Attributes:
+        share: probability that a sample is a formation sample, in [0, 1].
+        sigma: standard deviation of each robot's offset from its place in the formation, m
+            (every free axis).
+        min_robots: the fleet size from which planners turn the formation sampler on by
+            themselves (:func:`formation_params` with ``None``).
+    """
+
+    share: float = 0.5
+    sigma: float = 0.3
+    min_robots: int = 16
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.share <= 1.0:
+            raise ValueError(f"FormationParams.share = {self.share!r} must be in [0, 1]")
+        if not (math.isfinite(self.sigma) and self.sigma >= 0.0):
+            raise ValueError(f"FormationParams.sigma = {self.sigma!r} must be >= 0 m")
+        if int(self.min_robots) != self.min_robots or self.min_robots < 1:
+            raise ValueError(f"FormationParams.min_robots = {self.min_robots!r} must be >= 1")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def formation_params(
+    formation: bool | FormationParams | None, n_robots: int
+) -> FormationParams | None:
+    """The formation settings a planner of ``n_robots`` uses: ``None`` means the defaults from
+    ``min_robots`` robots on (off below), ``True`` the defaults, ``False`` none, a
+    :class:`FormationParams` those (from its ``min_robots`` on when given as ``None``)."""
+    if formation is False:
+        return None
+    if formation is True:
+        return FormationParams()
+    fp = formation if isinstance(formation, FormationParams) else FormationParams()
+    return fp if n_robots >= fp.min_robots else None
+
+
+class FormationSampler:
+    """Another sampler's samples, a share of them replaced by the fleet's formation elsewhere.
+
+    A large fleet (tens of robots) moves well as a formation and badly toward a GCM chain: the
+    chain gives each robot an unrelated place, so a step toward it pulls the formation apart
+    and some pair or some robot's clearance almost always breaks on the way (32 robots in a
+    generated forest: 95 % of the T-RRT steps invalid, no path in 60 s). A formation sample
+    is the start's or the goal's shape (each robot's offset from the fleet's centroid, drawn
+    one or the other with equal chance), its centroid uniform over where the shape fits in
+    the bounds, each robot moved by a normal offset of deviation ``sigma`` on every free axis,
+    clipped to the bounds; yaw the shape's. A step toward it translates the formation and
+    deforms it a little, which lets the tree file the fleet between obstacles.
+
+    Args:
+        base: the wrapped sampler (the GCM shooting function, normally); its ``prepare``, if
+            any, is called with the endpoints too.
+        space: the planner's space.
+        params: :class:`FormationParams`.
+
+    :meth:`prepare` (the planner calls it with the start and goal) must come before sampling.
+    Each batch of ``n``: ``base.sample_batch(rng, n)``, then a draw per sample of whether it
+    is replaced, then the replacements: the same generator state gives the same samples.
+    """
+
+    def __init__(self, base, space: FleetSpace, params: FormationParams | None = None) -> None:
+        self.base = base
+        self.space = space
+        self.params = params if params is not None else FormationParams()
+        self._shapes: np.ndarray | None = None  # (2, N, 3) offsets from the centroid
+        self._yaws: np.ndarray | None = None  # (2, N)
+
+    def prepare(self, start: np.ndarray, goal: np.ndarray):
+        """Take the formations of ``start`` and ``goal`` (N, 4); pass them to the base."""
+        ends = np.stack([np.asarray(start, dtype=float), np.asarray(goal, dtype=float)])
+        if ends.shape[1:] != (self.space.n_robots, 4):
+            raise ValueError(
+                f"FormationSampler: start and goal must be ({self.space.n_robots}, 4), got "
+                f"{ends.shape[1:]}"
+            )
+        self._shapes = ends[..., :3] - ends[..., :3].mean(axis=1, keepdims=True)
+        self._yaws = ends[..., 3].copy()
+        prepare = getattr(self.base, "prepare", None)
+        return prepare(start, goal) if prepare is not None else None
+
+    def sample_batch(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` configurations (n, N, 4)."""
+        if self._shapes is None:
+            raise RuntimeError("FormationSampler.prepare(start, goal) must come before sampling")
+        q = np.array(self.base.sample_batch(rng, n), dtype=float)
+        replace = np.flatnonzero(rng.random(n) < self.params.share)
+        if not len(replace):
+            return q
+        sp = self.space
+        k = len(replace)
+        which = rng.integers(0, 2, size=k)
+        shape = self._shapes[which]  # (k, N, 3)
+        c_lo = sp.lo - shape.min(axis=1)  # centroids where the shape fits in the bounds
+        c_hi = sp.hi - shape.max(axis=1)
+        wide = c_lo > c_hi  # the shape is wider than the bounds on this axis: centre it
+        mid = 0.5 * (c_lo + c_hi)
+        c_lo, c_hi = np.where(wide, mid, c_lo), np.where(wide, mid, c_hi)
+        centroid = c_lo + rng.random((k, 3)) * (c_hi - c_lo)
+        pos = centroid[:, None, :] + shape + self.params.sigma * rng.standard_normal(shape.shape)
+        pos = np.clip(pos, sp.lo, sp.hi)
+        if sp.fixed_height is not None:
+            pos[..., 2] = sp.fixed_height
+        q[replace, :, :3] = pos
+        q[replace, :, 3] = self._yaws[which]
+        return q
 
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         """One configuration (N, 4)."""
