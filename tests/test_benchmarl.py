@@ -143,6 +143,17 @@ def test_export_best_writes_the_actor_of_the_best_evaluation(tmp_path):
         train_one(dataclasses.replace(args, export="first"))
 
 
+def test_mappo_runs_on_randomforest_through_the_pettingzoo_path(tmp_path):
+    """RandomForest (a new forest per reset) has no native vector env: BenchMARL batches its
+    PettingZoo envs in a SerialEnv, below which train/marl.py finds no curriculum to set."""
+    from train.marl import train_one
+
+    args = tiny_args(task="randomforest", frames=600, n_envs=2, eval_episodes=1,
+                     out=str(tmp_path / "rf"))  # fmt: skip
+    result = train_one(args)
+    assert result["frames"] == 600 and Path(result["policy"]).is_file()
+
+
 def test_mappo_with_benchmarl_gnn_model_runs_on_our_task(tmp_path):
     """BenchMARL's GNN actor (torch-geometric, in the marl extra) on OPEN: it trains and
     evaluates; only MLP actors are exported (no policy.pt)."""

@@ -92,10 +92,14 @@ class Args:
 
 def _gcm_base(env: Any) -> Any:
     """The :class:`~gcm_env.torchrl_adapter.GcmTorchEnv` under TorchRL's wrappers, or None."""
+    from torchrl.envs.batched_envs import BatchedEnvBase
+
     from gcm_env.torchrl_adapter import GcmTorchEnv
 
     seen = 0
     while env is not None and not isinstance(env, GcmTorchEnv) and seen < 8:
+        if isinstance(env, BatchedEnvBase):  # SerialEnv (RandomForest): no native env below,
+            return None  # and its __getattr__ would ask every sub-env, recursively
         env = getattr(env, "base_env", None)
         seen += 1
     return env if isinstance(env, GcmTorchEnv) else None
