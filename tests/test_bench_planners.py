@@ -149,3 +149,16 @@ class BrokenConstructor:
 
     def __init__(self) -> None:
         raise RuntimeError("no licence")
+
+
+def test_counted_samples_of_a_large_fleet_come_from_the_prepared_formation_sampler():
+    """gcm bench wraps a 16+ robot fleet's sampler in the formation sampler and, with
+    +samples, counts it: the counter passes the endpoints on (else sampling would fail)."""
+    from baselines.bench.planner import OurPlanner
+    from baselines.planning.pipeline import build_problem
+    from gcm_env.generate import generate_forest
+
+    planner = OurPlanner("trrt", count_samples=True)
+    planner.setup(build_problem(generate_forest(1, n_robots=16)))
+    out = planner.solve(time_limit=60.0, max_iterations=200, seed=0)
+    assert out.stats["samples"] > 0 and 0 <= out.stats["valid_samples"] <= out.stats["samples"]

@@ -81,6 +81,11 @@ class CountingSampler:
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         return self.sample_batch(rng, 1)[0]
 
+    def prepare(self, start: np.ndarray, goal: np.ndarray):
+        """Pass the endpoints to a sampler that needs them (the formation sampler, the guide)."""
+        prepare = getattr(self.sampler, "prepare", None)
+        return prepare(start, goal) if prepare is not None else None
+
 
 class OurPlanner:
     """One of :data:`PRESETS` (a T-RRT variant or AT-RRT built by ``pipeline.make_planner``).
