@@ -28,7 +28,7 @@ from gcm_env.generate import generate_forest
 def model_us_per_config(problem, batch: int, repeat: int, rng: np.random.Generator) -> float:
     """Best-of-``repeat`` microseconds per configuration of one batched model call, on
     configurations of the planner's shooting function."""
-    qs = make_planner(problem, "trrt").sampler.sample_batch(rng, batch)
+    qs = make_planner(problem, "trrt", formation=False).sampler.sample_batch(rng, batch)
     fn = problem.model.cost_and_validity
     fn(qs)  # compile / warm
     best = np.inf

@@ -366,17 +366,22 @@ def _planner_sampler(problem, config):
     """The sampler the pipeline's planner used (for the plan file's parameters).
 
     On a planar scenario with the guide on, a :class:`~baselines.planning.guide.GuidedSampler`
-    around the named sampler (as :func:`~baselines.planning.pipeline.make_planner` builds it).
+    around the named sampler, and for a large fleet a
+    :class:`~baselines.planning.sampling.FormationSampler` around that (as
+    :func:`~baselines.planning.pipeline.make_planner` builds them).
     """
     from baselines.planning.guide import GuidedSampler
     from baselines.planning.pipeline import guided
-    from baselines.planning.sampling import make_sampler
+    from baselines.planning.sampling import FormationSampler, formation_params, make_sampler
 
-    base = make_sampler(config.sampler, problem.space, problem.scenario.gcm)
+    smp = make_sampler(config.sampler, problem.space, problem.scenario.gcm)
     gp = guided(config.planner_guide(), problem.space)
-    if gp is None or gp.fraction == 0:
-        return base
-    return GuidedSampler(base, problem.model, problem.space, gp)
+    if gp is not None and gp.fraction > 0:
+        smp = GuidedSampler(smp, problem.model, problem.space, gp)
+    fp = formation_params(config.planner_formation(), problem.space.n_robots)
+    if fp is not None and fp.share > 0:
+        smp = FormationSampler(smp, problem.space, fp)
+    return smp
 
 
 def _sampler_params(sampler) -> dict:
@@ -385,10 +390,13 @@ def _sampler_params(sampler) -> dict:
     for key in ("D", "r_in"):
         if hasattr(sampler, key):
             d[key] = getattr(sampler, key)
-    if hasattr(sampler, "base"):  # the planar guide around the named sampler
+    if hasattr(sampler, "base"):  # the planar guide or the formation around another sampler
         d["base"] = _sampler_params(sampler.base)
-        d["guide"] = sampler.params.to_dict()
-        d["guide"].update(spacing=list(sampler.spacing), lateral=sampler.lateral)
+        if hasattr(sampler, "spacing"):
+            d["guide"] = sampler.params.to_dict()
+            d["guide"].update(spacing=list(sampler.spacing), lateral=sampler.lateral)
+        else:
+            d["formation"] = sampler.params.to_dict()
     return d
 
 
