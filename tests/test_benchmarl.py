@@ -124,10 +124,11 @@ def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_
 
 def test_export_best_writes_the_actor_of_the_best_evaluation(tmp_path):
     """--export best (the default) writes the actor of the evaluation with the highest
-    success, then return: the same weights as that evaluation's checkpoint."""
+    success, then return: the same weights as that evaluation's checkpoint (one per
+    evaluation here)."""
     from train.marl import build_experiment, export_actor, load_networks, train_one
 
-    args = tiny_args(frames=1800, out=str(tmp_path / "best"))
+    args = tiny_args(frames=1800, checkpoint_every=600, out=str(tmp_path / "best"))
     result = train_one(args)
     curve = json.loads((tmp_path / "best" / "curve.json").read_text())
     best = max(curve, key=lambda p: (p["success_rate"], p["return"]))  # first of equals

@@ -83,6 +83,9 @@ class Args:
     export: str = "best"
     """which actor policy.pt holds: best (the evaluation with the highest success rate, then
     return, as SB3's EvalCallback keeps best_model) or last (the end of training)"""
+    checkpoint_every: int = 0
+    """frames between BenchMARL checkpoints (a multiple of --frames-per-batch; 0: at the end
+    only; BenchMARL keeps its last keep_checkpoints_num)"""
     out: str = "runs/marl"
     """output folder"""
 
@@ -217,7 +220,7 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
     cfg.loggers = ["csv"]
     cfg.create_json = True
     cfg.checkpoint_at_end = True
-    cfg.checkpoint_interval = int(args.eval_every)  # a checkpoint per curve point
+    cfg.checkpoint_interval = int(args.checkpoint_every)
     Path(args.out).mkdir(parents=True, exist_ok=True)
     cfg.save_folder = str(Path(args.out))
     model = models[args.model]
