@@ -160,5 +160,5 @@ def test_counted_samples_of_a_large_fleet_come_from_the_prepared_formation_sampl
 
     planner = OurPlanner("trrt", count_samples=True)
     planner.setup(build_problem(generate_forest(1, n_robots=16)))
-    out = planner.solve(time_limit=60.0, max_iterations=200, seed=0)
+    out = planner.solve(time_limit=None, max_iterations=200, seed=0)
     assert out.stats["samples"] > 0 and 0 <= out.stats["valid_samples"] <= out.stats["samples"]

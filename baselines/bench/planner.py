@@ -106,16 +106,16 @@ class OurPlanner:
     def setup(self, problem) -> None:
         self._problem = problem
 
-    def solve(self, *, time_limit: float, max_iterations: int | None, seed: int) -> PlannerOutput:
-        from baselines.planning.pipeline import make_planner
-        from baselines.planning.sampling import FormationSampler, formation_params, make_sampler
+    def solve(
+        self, *, time_limit: float | None, max_iterations: int | None, seed: int
+    ) -> PlannerOutput:
+        from baselines.planning.pipeline import make_planner, wrapped_sampler
+        from baselines.planning.sampling import make_sampler
 
         pb = self._problem
         kind, sampler_name, overrides = PRESETS[self.name]
-        sampler = make_sampler(sampler_name, pb.space, pb.scenario.gcm)
-        fp = formation_params(None, pb.space.n_robots)  # as make_planner: large fleets only
-        if fp is not None:
-            sampler = FormationSampler(sampler, pb.space, fp)
+        base = make_sampler(sampler_name, pb.space, pb.scenario.gcm)
+        sampler = wrapped_sampler(pb, base, guide=False)  # the formation of large fleets only
         counter = CountingSampler(sampler, pb.checker) if self.count_samples else None
         planner = make_planner(pb, kind, counter or sampler, **overrides)
         progress: list = []

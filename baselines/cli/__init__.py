@@ -370,21 +370,18 @@ def _planner_sampler(problem, config):
     :class:`~baselines.planning.sampling.FormationSampler` around that (as
     :func:`~baselines.planning.pipeline.make_planner` builds them).
     """
-    from baselines.planning.guide import GuidedSampler
-    from baselines.planning.pipeline import guided
-    from baselines.planning.sampling import FormationSampler, formation_params, make_sampler
+    from baselines.planning.pipeline import wrapped_sampler
+    from baselines.planning.sampling import make_sampler
 
-    smp = make_sampler(config.sampler, problem.space, problem.scenario.gcm)
-    gp = guided(config.planner_guide(), problem.space)
-    if gp is not None and gp.fraction > 0:
-        smp = GuidedSampler(smp, problem.model, problem.space, gp)
-    fp = formation_params(config.planner_formation(), problem.space.n_robots)
-    if fp is not None and fp.share > 0:
-        smp = FormationSampler(smp, problem.space, fp)
-    return smp
+    base = make_sampler(config.sampler, problem.space, problem.scenario.gcm)
+    return wrapped_sampler(
+        problem, base, guide=config.planner_guide(), formation=config.planner_formation()
+    )
 
 
 def _sampler_params(sampler) -> dict:
+    from baselines.planning.sampling import FormationSampler
+
     name = type(sampler).__name__
     d: dict[str, Any] = {"name": name}
     for key in ("D", "r_in"):
@@ -392,11 +389,11 @@ def _sampler_params(sampler) -> dict:
             d[key] = getattr(sampler, key)
     if hasattr(sampler, "base"):  # the planar guide or the formation around another sampler
         d["base"] = _sampler_params(sampler.base)
-        if hasattr(sampler, "spacing"):
+        if isinstance(sampler, FormationSampler):
+            d["formation"] = sampler.params.to_dict()
+        else:
             d["guide"] = sampler.params.to_dict()
             d["guide"].update(spacing=list(sampler.spacing), lateral=sampler.lateral)
-        else:
-            d["formation"] = sampler.params.to_dict()
     return d
 
 

@@ -152,6 +152,27 @@ def guided(guide: bool | GuideParams | None, space: FleetSpace) -> GuideParams |
     return guide if isinstance(guide, GuideParams) else GuideParams()
 
 
+def wrapped_sampler(
+    problem: Problem,
+    base: Sampler,
+    *,
+    guide: bool | GuideParams | None = None,
+    formation: bool | FormationParams | None = None,
+) -> Sampler:
+    """``base`` as :func:`make_planner` wraps a sampler given by name: in the planar guide's
+    :class:`~baselines.planning.guide.GuidedSampler` (:func:`guided`), then in the
+    :class:`~baselines.planning.sampling.FormationSampler` of a large fleet
+    (:func:`~baselines.planning.sampling.formation_params`)."""
+    smp = base
+    gp = guided(guide, problem.space)
+    if gp is not None and gp.fraction > 0:
+        smp = GuidedSampler(smp, problem.model, problem.space, gp)
+    fp = formation_params(formation, problem.space.n_robots)
+    if fp is not None and fp.share > 0:
+        smp = FormationSampler(smp, problem.space, fp)
+    return smp
+
+
 def make_planner(
     problem: Problem,
     planner: str = "trrt",
@@ -181,16 +202,15 @@ def make_planner(
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; expected one of {', '.join(PLANNERS)}")
     smp = (
-        make_sampler(sampler, problem.space, problem.scenario.gcm)
+        wrapped_sampler(
+            problem,
+            make_sampler(sampler, problem.space, problem.scenario.gcm),
+            guide=guide,
+            formation=formation,
+        )
         if isinstance(sampler, str)
         else sampler
     )
-    gp = guided(guide, problem.space) if isinstance(sampler, str) else None
-    if gp is not None and gp.fraction > 0:
-        smp = GuidedSampler(smp, problem.model, problem.space, gp)
-    fp = formation_params(formation, problem.space.n_robots) if isinstance(sampler, str) else None
-    if fp is not None and fp.share > 0:
-        smp = FormationSampler(smp, problem.space, fp)
     if planner == "atrrt":
         prm = params if params is not None else ATRRTParams()
         if not isinstance(prm, ATRRTParams):
