@@ -72,6 +72,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from baselines.planning.compiled import COUNTERS, compiled_model_args, robot_pass
 from baselines.planning.cost import GCMObjective
 from baselines.planning.shortcut import path_segment_costs
 from baselines.planning.space import segment_configs, wrap_angle
@@ -340,15 +341,46 @@ class _Run:
     Attributes:
         step: F1 search length of each (waypoint, robot), m, ``(M, N)``.
         version: how many moves of each waypoint were applied, ``(M,)``.
-        null: per waypoint and robot, the key of its last null or refused move (or None): the
-            versions of waypoints ``k - 1, k, k + 1`` and the search length then.
+        has_null, null_ver, null_step: per waypoint and robot, the key of its last null or
+            refused move (if ``has_null``): the versions of waypoints ``k - 1, k, k + 1``
+            ``(M, N, 3)`` and the search length then ``(M, N)``.
         seg_integral: the objective's ``motion_cost`` of each local path, ``(M - 1,)``.
     """
 
     step: np.ndarray
     version: np.ndarray
-    null: list[list[tuple | None]]
+    has_null: np.ndarray
+    null_ver: np.ndarray
+    null_step: np.ndarray
     seg_integral: np.ndarray
+
+    @classmethod
+    def start(cls, n_waypoints: int, n_robots: int, delta_bar: float, seg_integral) -> _Run:
+        return cls(
+            step=np.full((n_waypoints, n_robots), delta_bar),
+            version=np.zeros(n_waypoints, dtype=np.int64),
+            has_null=np.zeros((n_waypoints, n_robots), dtype=bool),
+            null_ver=np.zeros((n_waypoints, n_robots, 3), dtype=np.int64),
+            null_step=np.zeros((n_waypoints, n_robots)),
+            seg_integral=np.array(seg_integral, dtype=float),
+        )
+
+    def key(self, k: int, i: int) -> tuple[int, int, int, float]:
+        """What the move of robot ``i`` at waypoint ``k`` depends on."""
+        v = self.version
+        return int(v[k - 1]), int(v[k]), int(v[k + 1]), float(self.step[k, i])
+
+    def was_null(self, k: int, i: int, key: tuple) -> bool:
+        """Whether the last null move of robot ``i`` at ``k`` had this key."""
+        v0, v1, v2, step = key
+        nv = self.null_ver[k, i]
+        return bool(
+            self.has_null[k, i]
+            and nv[0] == v0
+            and nv[1] == v1
+            and nv[2] == v2
+            and self.null_step[k, i] == step
+        )
 
 
 class NEBSmoother:
@@ -362,6 +394,11 @@ class NEBSmoother:
             ``motion_cost`` is the local-path cost of the ``local_path`` acceptance rule.
         params: NEB parameters (the paper's values with the departures listed above;
             ``NEBParams.paper()`` is the literal method).
+        compiled: make each robot's moves of a sweep in one compiled call
+            (:mod:`baselines.planning.compiled`) where the model allows it (a
+            :class:`~gcm_env.connectivity.GCMModel` of at most 12 robots, the project's checker
+            and objective); the path is bit for bit the one of the Python moves, which
+            ``compiled=False`` forces (the reference the tests compare with).
 
     Example:
         >>> smoother = NEBSmoother(problem.checker, problem.objective)     # doctest: +SKIP
@@ -373,10 +410,13 @@ class NEBSmoother:
         checker: ValidityChecker,
         objective: GCMObjective,
         params: NEBParams | None = None,
+        *,
+        compiled: bool = True,
     ) -> None:
         self.checker = checker
         self.objective = objective
         self.params = params if params is not None else NEBParams()
+        self.compiled = compiled
         self.planar = checker.space.fixed_height is not None
         n_max = self.params.n_max
         self._shrink_scale = 1.0 - np.arange(n_max) / n_max
@@ -400,13 +440,13 @@ class NEBSmoother:
     ) -> None:
         """Compute and (if allowed) apply the move of robot ``i`` at waypoint ``k``."""
         prm = self.params
-        key = (run.version[k - 1], run.version[k], run.version[k + 1], run.step[k, i])
-        if run.null[k][i] == key:
+        key = run.key(k, i)
+        if run.was_null(k, i, key):
             # Nothing this move depends on changed since it was null: it would be null again.
             stats.moves_skipped += 1
             return
         p_p, p_c, p_n = path[k - 1, i, :3], path[k, i, :3], path[k + 1, i, :3]
-        dirs, f2, f3 = neb_forces(p_p, p_c, p_n, prm, run.step[k, i], planar=self.planar)
+        dirs, f2, f3 = neb_forces(p_p, p_c, p_n, prm, key[3], planar=self.planar)
         shrink = self._shrink_scale  # F2, F3 scale for n = 0..n_max-1
         # Candidates: the S F1 directions first; then, for the F1 outcome they select, the
         # n_max Algorithm-1 displacements F1 + shrink_n (F2 + F3). Each configuration's cost
@@ -457,7 +497,9 @@ class NEBSmoother:
     def _shrink(self, run: _Run, k: int, i: int, key: tuple) -> None:
         """Record the null move ``key`` of robot ``i`` at waypoint ``k``; shorten its F1 length."""
         prm = self.params
-        run.null[k][i] = key
+        run.has_null[k, i] = True
+        run.null_ver[k, i] = key[:3]
+        run.null_step[k, i] = key[3]
         if prm.step_shrink < 1.0:
             run.step[k, i] = max(prm.min_step, run.step[k, i] * prm.step_shrink)
 
@@ -492,6 +534,40 @@ class NEBSmoother:
             ]
         )
         return ok, np.where(ok, integ, np.inf)
+
+    # -- the compiled moves ---------------------------------------------------------------
+
+    def _kernel_args(self, n_robots: int) -> tuple | None:
+        """The fixed arguments of :func:`~baselines.planning.compiled.robot_pass`, or None
+        where it does not apply (the Python moves are then made)."""
+        model_args = compiled_model_args(self.checker, self.objective, n_robots)
+        if not self.compiled or model_args is None:
+            return None
+        prm = self.params
+        cos_a, sin_a = _circle(prm.n_directions, prm.beta_bar)
+        fprm = np.array([prm.K1, prm.K2, prm.K3, 0.0, 0.0, prm.step_shrink, prm.min_step])
+        return (
+            fprm,
+            np.ascontiguousarray(cos_a[:, 0]),
+            np.ascontiguousarray(sin_a[:, 0]),
+            np.ascontiguousarray(self._shrink_scale),
+            self.planar,
+            prm.accept == "local_path",
+            *model_args,
+        )
+
+    def _robot_pass(self, args: tuple, run: _Run, path, costs, i: int, res: NEBResult) -> None:
+        """Robot ``i``'s moves at every interior waypoint, compiled; counts into ``res``."""
+        counters = np.zeros(len(COUNTERS), dtype=np.int64)
+        robot_pass(
+            path, costs, run.step, run.version, run.has_null, run.null_ver, run.null_step,
+            run.seg_integral, i, *args, counters,
+        )  # fmt: skip
+        for name, v in zip(COUNTERS, counters.tolist(), strict=True):
+            if name == "n_evaluations":
+                self.checker.n_evaluations += v
+            else:
+                setattr(res, name, getattr(res, name) + v)
 
     # -- public ------------------------------------------------------------------------
 
@@ -579,12 +655,7 @@ class NEBSmoother:
                 f"local paths {bad[:10]} of the path are invalid at resolution "
                 f"{self.checker.resolution} m (the smoother needs a valid path)"
             )
-        run = _Run(
-            step=np.full(work.shape[:2], self.params.delta_bar),
-            version=np.zeros(len(work), dtype=np.int64),
-            null=[[None] * n_robots for _ in range(len(work))],
-            seg_integral=np.array(seg_integral, dtype=float),
-        )
+        run = _Run.start(len(work), n_robots, self.params.delta_bar, seg_integral)
         res = NEBResult(path=work, waypoint_costs=costs, model_calls=3)
         res.cost_history.append(float(np.mean(costs)))
 
@@ -593,15 +664,20 @@ class NEBSmoother:
                 return True
             return stop is not None and bool(stop())
 
+        kernel = self._kernel_args(n_robots)
         for it in range(n_iters):
             cut = False
             for i in rng.permutation(n_robots):
-                for k in range(1, len(work) - 1):
-                    self._move(run, work, costs, int(i), k, res)
-                    # A sweep of a large fleet is long (N x M moves): polled after every move.
-                    if out_of_budget():
-                        cut = True
-                        break
+                if kernel is not None:  # polled after each robot's pass
+                    self._robot_pass(kernel, run, work, costs, int(i), res)
+                    cut = out_of_budget()
+                else:
+                    for k in range(1, len(work) - 1):
+                        self._move(run, work, costs, int(i), k, res)
+                        # A sweep of a large fleet is long (N x M moves): polled after each move.
+                        if out_of_budget():
+                            cut = True
+                            break
                 if cut:
                     break
             if cut:  # the sweep is cut short; every move made kept the path valid

@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from baselines.planning.compiled import COUNTERS, compiled_model_args, local_path_costs
 from baselines.planning.defaults import SHORTCUT_ITERS
 
 __all__ = ["ShortcutParams", "ShortcutResult", "Shortcutter", "path_segment_costs"]
@@ -167,16 +168,45 @@ class Shortcutter:
         checker: the planner's validity checker.
         objective: the planner's objective (its ``motion_cost`` is the local-path cost).
         params: budget and acceptance.
+        compiled: evaluate each attempt's local paths in one compiled call
+            (:func:`~baselines.planning.compiled.local_path_costs`) where the model allows it
+            (as :class:`~baselines.planning.neb.NEBSmoother` does); the same values, the same
+            path; ``compiled=False`` forces the Python reference.
 
     Example:
         >>> sc = Shortcutter(problem.checker, problem.objective)         # doctest: +SKIP
         >>> res = sc.shortcut(path, np.random.default_rng(0))             # doctest: +SKIP
     """
 
-    def __init__(self, checker, objective, params: ShortcutParams | None = None) -> None:
+    def __init__(
+        self, checker, objective, params: ShortcutParams | None = None, *, compiled: bool = True
+    ) -> None:
         self.checker = checker
         self.objective = objective
         self.params = params if params is not None else ShortcutParams()
+        self.compiled = compiled
+        self._kernel: tuple | None = None
+
+    def warm_up(self, path: np.ndarray) -> None:
+        """Compile (or load) the compiled attempt for this checker's types, on ``path``."""
+        self._kernel = (
+            compiled_model_args(self.checker, self.objective, path.shape[1])
+            if self.compiled
+            else None
+        )
+        if self._kernel is not None:
+            self._local_costs(path)
+
+    def _local_costs(self, path: np.ndarray) -> np.ndarray | None:
+        """``motion_cost`` of every local path of ``path`` (J, N, 4) if all are valid, else
+        None (:func:`_costs_if_valid`, compiled where it applies)."""
+        if self._kernel is None:
+            return _costs_if_valid(self.checker, self.objective, path)
+        out = np.empty(len(path) - 1)
+        counters = np.zeros(len(COUNTERS), dtype=np.int64)
+        ok = local_path_costs(np.ascontiguousarray(path), *self._kernel, out, counters)
+        self.checker.n_evaluations += int(counters[COUNTERS.index("n_evaluations")])
+        return out if ok else None
 
     def shortcut(
         self,
@@ -203,6 +233,11 @@ class Shortcutter:
         prm = self.params
         work = [np.array(q, dtype=float) for q in np.asarray(path, dtype=float)]
         arr = np.array(work)
+        self._kernel = (
+            compiled_model_args(self.checker, self.objective, arr.shape[1])
+            if self.compiled and arr.ndim == 3
+            else None
+        )
         valid, seg_cost = path_segment_costs(self.checker, self.objective, arr)
         if not np.all(valid):
             bad = np.flatnonzero(~valid).tolist()
@@ -289,10 +324,10 @@ class Shortcutter:
         frac = np.concatenate([[0.0], np.cumsum(steps)]) / total
         new = sub.copy()
         new[:, robot, :3] = p[0] + frac[:, None] * (p[-1] - p[0])
-        if np.allclose(new, sub, rtol=0.0, atol=1e-12):
+        if float(np.max(np.abs(new - sub))) <= 1e-12:  # np.allclose(atol=1e-12, rtol=0)
             res.refused_cost += 1
             return False
-        cost = _costs_if_valid(self.checker, self.objective, new)
+        cost = self._local_costs(new)
         if cost is None:
             res.refused_invalid += 1
             return False
@@ -309,14 +344,13 @@ class Shortcutter:
 
     def _try(self, work, seg_cost, seg_len, i: int, j: int, res: ShortcutResult) -> bool:
         """Replace waypoints ``i + 1 .. j - 1`` by the direct local path if allowed."""
-        a, b = work[i], work[j]
-        configs = self.checker.motion_configs(a, b, include_start=True)
-        costs = self.checker.costs_if_valid(configs)
-        if costs is None:
+        ab = np.stack([work[i], work[j]])
+        cost = self._local_costs(ab)
+        if cost is None:
             res.refused_invalid += 1
             return False
-        new_cost = self.objective.motion_cost(configs, costs)
-        new_len = float(_lengths(np.stack([a, b]))[0])
+        new_cost = float(cost[0])
+        new_len = float(_lengths(ab)[0])
         if not self._accepts(seg_cost, seg_len, i, j, new_cost, new_len, res):
             return False
         del work[i + 1 : j]

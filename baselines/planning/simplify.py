@@ -32,7 +32,7 @@ from baselines.planning.defaults import NEB_ITERS, SHORTCUT_ITERS, SHORTCUT_ROUN
 from baselines.planning.neb import NEBParams, NEBSmoother
 from baselines.planning.shortcut import ShortcutParams, Shortcutter
 
-__all__ = ["SimplifyConfig", "Simplified", "simplify"]
+__all__ = ["SimplifyConfig", "Simplified", "simplify", "warm_up"]
 
 Progress = Callable[[str, float, float | None, str], None]
 
@@ -47,12 +47,16 @@ class SimplifyConfig:
         shortcut_rounds: rounds of shortcutting, each followed by ``neb_iters`` NEB sweeps
             (0: NEB only, once).
         neb: NEB parameters (``NEBParams.paper()`` for the paper's literal method).
+        compiled: NEB's moves and the shortcut attempts in compiled calls where the model
+            allows it (:mod:`baselines.planning.compiled`: the same path, bit for bit);
+            False runs the Python reference.
     """
 
     neb_iters: int = NEB_ITERS
     shortcut_iters: int = SHORTCUT_ITERS
     shortcut_rounds: int = SHORTCUT_ROUNDS
     neb: NEBParams = field(default_factory=NEBParams)
+    compiled: bool = True
 
     def __post_init__(self) -> None:
         for name in ("neb_iters", "shortcut_iters", "shortcut_rounds"):
@@ -92,6 +96,31 @@ class Simplified:
         if why is not None:
             out.append(f"shortcut: {why}")
         return out
+
+
+def warm_up(problem, config: SimplifyConfig | None = None) -> None:
+    """Compile (or load from numba's cache) the compiled moves for ``problem``'s argument types.
+
+    Callers with a wall budget call it before their clock starts, so that a first run (a fresh
+    cache: about 15 s of compiling) smooths and shortcuts as far as every later run does; after
+    the first call in a process it costs microseconds. Nothing is done where the moves run in
+    Python (see :func:`~baselines.planning.compiled.compiled_model_args`).
+    """
+    from baselines.planning.neb import NEBResult, _Run
+
+    cfg = config if config is not None else SimplifyConfig()
+    start = np.ascontiguousarray(problem.scenario.start, dtype=float)
+    n = start.shape[0]
+    smoother = NEBSmoother(problem.checker, problem.objective, cfg.neb, compiled=cfg.compiled)
+    args = smoother._kernel_args(n)
+    if args is None:
+        return
+    path = np.repeat(start[None], 3, axis=0)  # three equal waypoints: every move is null
+    run = _Run.start(3, n, cfg.neb.delta_bar, np.zeros(2))
+    before = problem.checker.n_evaluations
+    smoother._robot_pass(args, run, path, np.zeros(3), 0, NEBResult(path, np.zeros(3)))
+    Shortcutter(problem.checker, problem.objective, compiled=cfg.compiled).warm_up(path[:2])
+    problem.checker.n_evaluations = before  # statistics count real work only
 
 
 def simplify(
@@ -178,7 +207,7 @@ def _neb(problem, path, config, rng, left, stopped, progress, stats) -> np.ndarr
     ):
         info["skipped"] = "off" if config.neb_iters == 0 else "no time left or stopped"
         return path
-    smoother = NEBSmoother(problem.checker, problem.objective, config.neb)
+    smoother = NEBSmoother(problem.checker, problem.objective, config.neb, compiled=config.compiled)
     cb = None
     if progress is not None:
 
@@ -224,6 +253,7 @@ def _shortcut(problem, path, config, rng, left, stopped, progress, stats, keep_m
         problem.checker,
         problem.objective,
         ShortcutParams(iterations=config.shortcut_iters, keep_mean=keep_mean),
+        compiled=config.compiled,
     )
     cb = None
     if progress is not None:

@@ -1,0 +1,127 @@
+"""The simplifier's compiled inner loops (baselines/planning/compiled.py) against the Python.
+
+NEB and the shortcutter make their moves in compiled calls where the model allows it; the path,
+every statistic and the checker's evaluation count must be those of the Python moves
+(``compiled=False``), bit for bit. Budgets are sweeps and attempts, never seconds.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from baselines.planning import compiled
+from baselines.planning.cost import GCMObjective
+from baselines.planning.neb import NEBParams, NEBResult, NEBSmoother
+from baselines.planning.pipeline import build_problem, plan_once
+from baselines.planning.shortcut import ShortcutParams, Shortcutter
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module", params=["academic", "planar_academic", "warehouse"])
+def planned(request):
+    """A scenario's problem and a raw T-RRT path of it (budget: iterations)."""
+    problem = build_problem(request.param)
+    path, _ = plan_once(problem, 0, time_limit=None, max_iterations=200_000)
+    assert path is not None
+    return problem, path
+
+
+def _same_neb(a: NEBResult, b: NEBResult) -> None:
+    for f in fields(NEBResult):
+        if f.name == "time_s":
+            continue
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            assert np.array_equal(x, y), f.name
+        else:
+            assert x == y, f.name
+
+
+@pytest.mark.parametrize("params", [NEBParams(), NEBParams.paper()], ids=["default", "paper"])
+def test_compiled_neb_is_the_python_neb_bit_for_bit(planned, params):
+    problem, path = planned
+    runs = []
+    for on in (False, True):
+        problem.checker.n_evaluations = 0
+        sm = NEBSmoother(problem.checker, problem.objective, params, compiled=on)
+        assert (sm._kernel_args(path.shape[1]) is not None) == on
+        runs.append((sm.smooth(path, 3, np.random.default_rng(7)), problem.checker.n_evaluations))
+    (py, n_py), (jit, n_jit) = runs
+    _same_neb(py, jit)
+    assert n_py == n_jit
+    assert py.moves_applied > 0  # the comparison saw moves made, not only refused
+
+
+@pytest.mark.parametrize("keep_mean", [False, True])
+def test_compiled_shortcuts_are_the_python_shortcuts_bit_for_bit(planned, keep_mean):
+    problem, path = planned
+    prm = ShortcutParams(iterations=150, keep_mean=keep_mean)
+    runs = []
+    for on in (False, True):
+        problem.checker.n_evaluations = 0
+        sc = Shortcutter(problem.checker, problem.objective, prm, compiled=on)
+        r = sc.shortcut(path, np.random.default_rng(3))
+        runs.append((r, problem.checker.n_evaluations))
+    (py, n_py), (jit, n_jit) = runs
+    assert np.array_equal(py.path, jit.path)
+    a, b = py.to_dict(), jit.to_dict()
+    a.pop("time_s"), b.pop("time_s")
+    assert a == b and n_py == n_jit
+    assert py.accepted > 0
+
+
+def test_the_kernels_stand_aside_where_they_would_not_reproduce_the_model():
+    problem = build_problem("academic")
+    args = compiled.compiled_model_args
+    assert args(problem.checker, problem.objective, 4) is not None
+    assert args(problem.checker, problem.objective, 13) is None  # LAPACK above 12 robots
+    work = GCMObjective(problem.model, problem.space, edge_cost="work")
+    assert args(problem.checker, work, 4)[1] is False  # the edge cost is passed on
+
+    class Subclass(GCMObjective):
+        pass
+
+    assert args(problem.checker, Subclass(problem.model, problem.space), 4) is None
+
+
+@pytest.mark.parametrize("n", [*range(0, 140), 255, 256, 257, 1000, 4099])
+def test_pairwise_sum_is_numpy_sum(n):
+    a = np.random.default_rng(n).normal(size=n) * 10.0 ** np.random.default_rng(n).uniform(-3, 3)
+    assert compiled._pairwise_sum(a, 0, n) == np.sum(a)
+    if n > 3:
+        assert compiled._pairwise_sum(a, 2, n - 3) == np.sum(a[2 : n - 1])
+
+
+@pytest.mark.slow
+def test_the_kernels_load_from_numbas_cache():
+    """numba's cache crashes on loading some functions (recursive ones among them): two fresh
+    processes, the second at least loading what the first (or this suite) compiled into the
+    package's ``__pycache__``, both smooth and shortcut the same path alike."""
+    code = (
+        "import numpy as np\n"
+        "from baselines.planning.pipeline import build_problem, plan_once\n"
+        "from baselines.planning.neb import NEBSmoother\n"
+        "from baselines.planning.shortcut import Shortcutter\n"
+        "pb = build_problem('academic')\n"
+        "path, _ = plan_once(pb, 0, time_limit=None, max_iterations=200_000)\n"
+        "r = NEBSmoother(pb.checker, pb.objective).smooth(path, 1, np.random.default_rng(0))\n"
+        "s = Shortcutter(pb.checker, pb.objective).shortcut(r.path, np.random.default_rng(0))\n"
+        "print(float(r.waypoint_costs.sum()), len(s.path))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    outs = [
+        subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+        for _ in range(2)
+    ]
+    for p in outs:
+        assert p.returncode == 0, p.stderr[-2000:]
+    assert outs[0].stdout == outs[1].stdout
+    assert any((ROOT / "baselines" / "planning" / "__pycache__").glob("compiled.*.nbi"))
