@@ -101,27 +101,29 @@ def test_pairwise_sum_is_numpy_sum(n):
 
 
 @pytest.mark.slow
-def test_the_kernels_load_from_numbas_cache():
-    """numba's cache crashes on loading some functions (recursive ones among them): two fresh
-    processes, the second at least loading what the first (or this suite) compiled into the
-    package's ``__pycache__``, both smooth and shortcut the same path alike."""
+def test_warm_up_compiles_what_a_run_calls_and_the_cache_reloads(tmp_path):
+    """On a fresh numba cache, ``warm_up`` leaves nothing for ``run_pipeline`` to compile inside
+    its wall budget; a second process loads that cache (numba's cache crashes on loading some
+    functions, recursive ones among them) and plans the same path."""
     code = (
-        "import numpy as np\n"
-        "from baselines.planning.pipeline import build_problem, plan_once\n"
-        "from baselines.planning.neb import NEBSmoother\n"
-        "from baselines.planning.shortcut import Shortcutter\n"
-        "pb = build_problem('academic')\n"
-        "path, _ = plan_once(pb, 0, time_limit=None, max_iterations=200_000)\n"
-        "r = NEBSmoother(pb.checker, pb.objective).smooth(path, 1, np.random.default_rng(0))\n"
-        "s = Shortcutter(pb.checker, pb.objective).shortcut(r.path, np.random.default_rng(0))\n"
-        "print(float(r.waypoint_costs.sum()), len(s.path))\n"
+        "import hashlib\n"
+        "from numba.core import event\n"
+        "from baselines.planning.pipeline import PipelineConfig, run_pipeline, warm_up\n"
+        "cfg = PipelineConfig(time_limit=None, max_iterations=200_000)\n"
+        "pb = cfg.build_problem('academic')\n"
+        "warm_up(pb, cfg)\n"
+        "with event.install_recorder('numba:compile') as rec:\n"
+        "    r = run_pipeline(pb, cfg, seed=0)\n"
+        "names = sorted({str(e.data['dispatcher']) for _, e in rec.buffer})\n"
+        "print(names, hashlib.sha256(r.path.tobytes()).hexdigest())\n"
     )
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": str(tmp_path)}
     outs = [
         subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
         for _ in range(2)
     ]
     for p in outs:
         assert p.returncode == 0, p.stderr[-2000:]
+    assert outs[0].stdout.startswith("[] "), outs[0].stdout  # nothing compiled in the run
     assert outs[0].stdout == outs[1].stdout
-    assert any((ROOT / "baselines" / "planning" / "__pycache__").glob("compiled.*.nbi"))
+    assert any(tmp_path.rglob("compiled.*.nbi"))  # the second process had a cache to load

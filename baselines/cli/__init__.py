@@ -255,7 +255,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """
     from dataclasses import replace
 
-    from baselines.planning.pipeline import PipelineConfig, run_pipeline
+    from baselines.planning.pipeline import PipelineConfig, run_pipeline, warm_up
     from baselines.planning.trajectory import TrajectoryLimits
     from gcm_env.atomic import check_writable
     from gcm_env.scenario import load_scenario
@@ -281,6 +281,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     _refuse_still_fleet(scenario)
     problem = config.build_problem(scenario)
+    t_command += warm_up(problem, config)  # compiling is not the command's time
     if config.time_limit is not None:
         reserve = _epilogue_s(problem, config.time_limit, config.limits, args.dt)
         left = config.time_limit - (time.perf_counter() - t_command) - reserve

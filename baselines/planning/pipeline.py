@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.planning import simplify as _simplify
 from baselines.planning.atrrt import ATRRT, ATRRTParams
 from baselines.planning.cost import GCMObjective
 from baselines.planning.defaults import MARGIN, RESOLUTION
@@ -35,7 +36,7 @@ from baselines.planning.sampling import (
     formation_params,
     make_sampler,
 )
-from baselines.planning.simplify import SimplifyConfig, simplify, warm_up
+from baselines.planning.simplify import SimplifyConfig, simplify
 from baselines.planning.space import FleetSpace, wrap_angle
 from baselines.planning.trajectory import (
     Trajectory,
@@ -507,6 +508,31 @@ def _seed_sequence(seed) -> np.random.SeedSequence:
     return np.random.SeedSequence(seed)
 
 
+def warm_up(problem: Problem, config: PipelineConfig | None = None) -> float:
+    """Compile (or load from numba's cache) the kernels a pipeline run calls, on ``problem``'s
+    argument types; returns the seconds it took.
+
+    :func:`run_pipeline` calls it before its clock starts and ``gcm plan`` leaves its time out
+    of ``--time-limit`` ("compilation aside"), so a first run on a fresh cache (tens of
+    seconds of compiling) plans, smooths and shortcuts as far as a later one. After the first
+    call in a process it costs microseconds. The checker's evaluation count is left as it was.
+    """
+    t0 = time.perf_counter()
+    cfg = config if config is not None else PipelineConfig()
+    checker, sc = problem.checker, problem.scenario
+    before = checker.n_evaluations
+    a, b = np.array(sc.start, dtype=float), np.array(sc.goal, dtype=float)
+    checker.evaluate(a[None])
+    checker.evaluate_moved(a, 0, np.ascontiguousarray(a[:1, :3]))
+    for x, y in ((a, b), (sc.start, sc.goal)):  # the tree's copies and the scenario's own
+        checker.check_motion(x, y)  # (read-only arrays type, and compile, apart)
+    problem.model.evaluate(a[None])
+    problem.objective.path_cost(np.stack([a, b]), n_samples=2)
+    _simplify.warm_up(problem, cfg.simplifier())
+    checker.n_evaluations = before
+    return time.perf_counter() - t0
+
+
 def seconds_per_configuration(model: GCMModel, config: np.ndarray) -> float:
     """Wall seconds of one configuration in a batched model evaluation of this fleet: one call
     on 16 copies of ``config`` (N, 4), after a first call that loads the compiled code."""
@@ -574,7 +600,7 @@ def run_pipeline(
             f"{problem.checker.resolution} m, the config says {cfg.margin} and {cfg.resolution}; "
             "build it with config.build_problem(scenario)"
         )
-    warm_up(problem, cfg.simplifier())  # compiling is outside the wall budget
+    warm_up(problem, cfg)  # compiling is outside the wall budget
     t0 = time.perf_counter()
     deadline = None if cfg.time_limit is None else t0 + cfg.time_limit
     stage_deadline, per_config = deadline, 0.0
