@@ -21,14 +21,21 @@ from baselines.planning.cost import GCMObjective
 from baselines.planning.neb import NEBParams, NEBResult, NEBSmoother
 from baselines.planning.pipeline import build_problem, plan_once
 from baselines.planning.shortcut import ShortcutParams, Shortcutter
+from gcm_env.generate import generate_forest
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module", params=["academic", "planar_academic", "warehouse"])
+@pytest.fixture(
+    scope="module", params=["academic", "planar_academic", "warehouse", "forest-2", "forest-12"]
+)
 def planned(request):
-    """A scenario's problem and a raw T-RRT path of it (budget: iterations)."""
-    problem = build_problem(request.param)
+    """A scenario's problem and a raw T-RRT path of it (budget: iterations); ``forest-N``: a
+    generated forest with N robots (the compiled eigen-solver's smallest and largest fleet)."""
+    name = request.param
+    if name.startswith("forest-"):
+        name = generate_forest(3, n_robots=int(name.split("-")[1]))
+    problem = build_problem(name)
     path, _ = plan_once(problem, 0, time_limit=None, max_iterations=200_000)
     assert path is not None
     return problem, path
@@ -53,7 +60,9 @@ def test_compiled_neb_is_the_python_neb_bit_for_bit(planned, params):
         problem.checker.n_evaluations = 0
         sm = NEBSmoother(problem.checker, problem.objective, params, compiled=on)
         assert (sm._kernel_args(path.shape[1]) is not None) == on
-        runs.append((sm.smooth(path, 3, np.random.default_rng(7)), problem.checker.n_evaluations))
+        sweeps = 1 if path.shape[1] > 8 else 3  # the Python reference is slow at 12 robots
+        res = sm.smooth(path, sweeps, np.random.default_rng(7))
+        runs.append((res, problem.checker.n_evaluations))
     (py, n_py), (jit, n_jit) = runs
     _same_neb(py, jit)
     assert n_py == n_jit
@@ -76,6 +85,19 @@ def test_compiled_shortcuts_are_the_python_shortcuts_bit_for_bit(planned, keep_m
     a.pop("time_s"), b.pop("time_s")
     assert a == b and n_py == n_jit
     assert py.accepted > 0
+
+
+def test_the_work_edge_cost_is_compiled_alike(planned):
+    problem, path = planned
+    work = GCMObjective(problem.model, problem.space, edge_cost="work")
+    outs = []
+    for on in (False, True):
+        r = NEBSmoother(problem.checker, work, compiled=on).smooth(
+            path, 2, np.random.default_rng(1)
+        )
+        s = Shortcutter(problem.checker, work, ShortcutParams(iterations=30), compiled=on)
+        outs.append((r.path, s.shortcut(r.path, np.random.default_rng(2)).path))
+    assert all(np.array_equal(a, b) for a, b in zip(*outs, strict=True))
 
 
 def test_the_kernels_stand_aside_where_they_would_not_reproduce_the_model():
