@@ -166,7 +166,17 @@ def test_exception_in_the_body_leaves_target_untouched(tmp_path):
 # ----------------------------------------------------------------------------- signals
 
 
-def test_one_sigint_during_the_write_is_delivered_after_it(tmp_path):
+@pytest.fixture
+def default_sigint():
+    """Python's own SIGINT handler for the test: a process started in the background by a
+    shell without job control inherits SIGINT ignored, and an ignored signal is, rightly, not
+    delivered after the write either."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_one_sigint_during_the_write_is_delivered_after_it(tmp_path, default_sigint):
     path = tmp_path / "p.json"
     before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     with pytest.raises(KeyboardInterrupt), atomic_output(path) as tmp:
@@ -176,7 +186,7 @@ def test_one_sigint_during_the_write_is_delivered_after_it(tmp_path):
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
-def test_two_signals_abort_the_write(tmp_path):
+def test_two_signals_abort_the_write(tmp_path, default_sigint):
     path = tmp_path / "p.json"
     path.write_text("old")
     with pytest.raises(KeyboardInterrupt), atomic_output(path) as tmp:
