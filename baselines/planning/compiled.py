@@ -291,8 +291,8 @@ def _shrink(step, has_null, null_ver, null_step, k, i, v0, v1, v2, key_step, fpr
     has_null[k, i] = True
     null_ver[k, i, 0], null_ver[k, i, 1], null_ver[k, i, 2] = v0, v1, v2
     null_step[k, i] = key_step
-    if fprm[5] < 1.0:
-        step[k, i] = max(fprm[6], step[k, i] * fprm[5])
+    if fprm[3] < 1.0:
+        step[k, i] = max(fprm[4], step[k, i] * fprm[3])
 
 
 @njit(cache=True)
@@ -330,7 +330,7 @@ def robot_pass(
 
     The smoother's bookkeeping is updated in place (``path``, ``costs``, ``step``,
     ``version``, the null-move keys, ``seg_integral``, ``counters``). ``fprm``: K1, K2, K3,
-    (unused), (unused), step_shrink, min_step.
+    step_shrink, min_step.
     """
     n_m, n_r = path.shape[0], path.shape[1]
     n_s = 2 if planar else cos_a.shape[0]

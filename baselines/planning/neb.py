@@ -545,7 +545,7 @@ class NEBSmoother:
             return None
         prm = self.params
         cos_a, sin_a = _circle(prm.n_directions, prm.beta_bar)
-        fprm = np.array([prm.K1, prm.K2, prm.K3, 0.0, 0.0, prm.step_shrink, prm.min_step])
+        fprm = np.array([prm.K1, prm.K2, prm.K3, prm.step_shrink, prm.min_step])
         return (
             fprm,
             np.ascontiguousarray(cos_a[:, 0]),
