@@ -187,13 +187,14 @@ class Shortcutter:
         self.compiled = compiled
         self._kernel: tuple | None = None
 
+    def _choose_kernel(self, n_robots: int) -> None:
+        """Evaluate attempts compiled from now on if the model allows it (else in Python)."""
+        args = compiled_model_args(self.checker, self.objective, n_robots)
+        self._kernel = args if self.compiled else None
+
     def warm_up(self, path: np.ndarray) -> None:
         """Compile (or load) the compiled attempt for this checker's types, on ``path``."""
-        self._kernel = (
-            compiled_model_args(self.checker, self.objective, path.shape[1])
-            if self.compiled
-            else None
-        )
+        self._choose_kernel(path.shape[1])
         if self._kernel is not None:
             self._local_costs(path)
 
@@ -233,11 +234,9 @@ class Shortcutter:
         prm = self.params
         work = [np.array(q, dtype=float) for q in np.asarray(path, dtype=float)]
         arr = np.array(work)
-        self._kernel = (
-            compiled_model_args(self.checker, self.objective, arr.shape[1])
-            if self.compiled and arr.ndim == 3
-            else None
-        )
+        self._kernel = None
+        if arr.ndim == 3:
+            self._choose_kernel(arr.shape[1])
         valid, seg_cost = path_segment_costs(self.checker, self.objective, arr)
         if not np.all(valid):
             bad = np.flatnonzero(~valid).tolist()

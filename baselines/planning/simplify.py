@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from baselines.planning.defaults import NEB_ITERS, SHORTCUT_ITERS, SHORTCUT_ROUNDS
-from baselines.planning.neb import NEBParams, NEBSmoother
+from baselines.planning.neb import NEBParams, NEBResult, NEBSmoother, _Run
 from baselines.planning.shortcut import ShortcutParams, Shortcutter
 
 __all__ = ["SimplifyConfig", "Simplified", "simplify", "warm_up"]
@@ -102,12 +102,10 @@ def warm_up(problem, config: SimplifyConfig | None = None) -> None:
     """Compile (or load from numba's cache) the compiled moves for ``problem``'s argument types.
 
     Callers with a wall budget call it before their clock starts, so that a first run (a fresh
-    cache: about 15 s of compiling) smooths and shortcuts as far as every later run does; after
+    cache: about 10 s of compiling) smooths and shortcuts as far as every later run does; after
     the first call in a process it costs microseconds. Nothing is done where the moves run in
     Python (see :func:`~baselines.planning.compiled.compiled_model_args`).
     """
-    from baselines.planning.neb import NEBResult, _Run
-
     cfg = config if config is not None else SimplifyConfig()
     start = np.ascontiguousarray(problem.scenario.start, dtype=float)
     n = start.shape[0]
