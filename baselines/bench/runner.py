@@ -43,6 +43,18 @@ class RunTask:
     ompl_python: str | None = None
 
 
+def _simplify_config(spec):
+    """The :class:`~baselines.planning.simplify.SimplifyConfig` a post-processed spec asks for."""
+    from baselines.planning.neb import NEBParams
+    from baselines.planning.simplify import SimplifyConfig
+
+    return SimplifyConfig(
+        neb_iters=spec.neb_iters,
+        shortcut_rounds=SimplifyConfig.shortcut_rounds if spec.shortcut else 0,
+        neb=NEBParams.paper() if spec.neb_paper else NEBParams(),
+    )
+
+
 def _simplify(problem, spec, path: np.ndarray, seed: int) -> np.ndarray:
     """The pipeline's simplifier as the spec asks; the seed's own streams.
 
@@ -52,16 +64,14 @@ def _simplify(problem, spec, path: np.ndarray, seed: int) -> np.ndarray:
     and its last pass. A stage that refuses the path (one that enters the margin, say) fails
     the simplification with its reason.
     """
-    from baselines.planning.neb import NEBParams
-    from baselines.planning.simplify import SimplifyConfig, simplify
+    from baselines.planning.simplify import simplify
 
-    config = SimplifyConfig(
-        neb_iters=spec.neb_iters,
-        shortcut_rounds=SimplifyConfig.shortcut_rounds if spec.shortcut else 0,
-        neb=NEBParams.paper() if spec.neb_paper else NEBParams(),
-    )
     out = simplify(
-        problem, path, config, np.random.default_rng([seed, 1]), np.random.default_rng([seed, 2])
+        problem,
+        path,
+        _simplify_config(spec),
+        np.random.default_rng([seed, 1]),
+        np.random.default_rng([seed, 2]),
     )
     if out.errors:
         raise ValueError("; ".join(out.errors))
@@ -120,6 +130,9 @@ def run_one(task: RunTask) -> dict:
     elif spec.simplified and check_path(problem, path, resolution=task.resolution).valid:
         # the planner's own process decides only whether post-processing is worth doing; the
         # parent checks both paths again
+        from baselines.planning.simplify import warm_up
+
+        warm_up(problem, _simplify_config(spec))  # compiling is neither timed nor killed
         restart_clock()  # post-processing has a deadline of its own too
         t1 = time.perf_counter()
         try:
