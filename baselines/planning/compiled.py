@@ -25,7 +25,7 @@ from numba import njit
 
 from baselines.planning.cost import GCMObjective
 from baselines.planning.space import _segment_configs
-from baselines.planning.validity import ValidityChecker
+from baselines.planning.validity import ValidityChecker, coarse_to_fine_order
 from gcm_env.connectivity import _JACOBI_MAX_N, GCMModel, _spectrum, _state_moved, _weights
 
 __all__ = ["COUNTERS", "compiled_model_args", "local_path_costs", "robot_pass"]
@@ -54,7 +54,6 @@ def compiled_model_args(checker, objective, n_robots: int) -> tuple | None:
         and type(model) is GCMModel
         and type(checker) is ValidityChecker
         and type(objective) is GCMObjective
-        and getattr(checker, "_state", None) is not None
     ):
         return None
     lo, hi = checker._box
@@ -449,32 +448,12 @@ def robot_pass(
 
 
 @njit(cache=True)
-def _coarse_to_fine(n):
-    """:func:`~baselines.planning.validity._coarse_to_fine`: every 2^m-th index (largest power
-    first), then finer."""
-    order = np.empty(n, dtype=np.int64)
-    seen = np.zeros(n, dtype=np.bool_)
-    step = 1
-    while 2 * step <= n:
-        step *= 2
-    m = 0
-    while step >= 1:
-        for j in range(step - 1, n, step):
-            if not seen[j]:
-                seen[j] = True
-                order[m] = j
-                m += 1
-        step //= 2
-    return order
-
-
-@njit(cache=True)
 def _costs_if_valid(configs, prm, kind, center, ext, rot, lo, hi, b_lo, b_hi, out, counters):
     """:meth:`~baselines.planning.validity.ValidityChecker.costs_if_valid`: ``out`` <- the
     costs of ``configs`` (K, N, 4) and True if all are valid, else False; the same chunks, so
     the same configurations are evaluated (counted in ``counters``)."""
     n = configs.shape[0]
-    order = _coarse_to_fine(n)
+    order = coarse_to_fine_order(n)
     done, size = 0, 8
     while done < n:
         m = min(size, n - done)

@@ -556,6 +556,18 @@ class NEBSmoother:
             *model_args,
         )
 
+    def warm_up(self, path: np.ndarray) -> None:
+        """Compile (or load) the compiled moves for this checker's types: robot 0's pass over
+        ``path`` (M >= 3, N, 4) with zero waypoint costs, so every move is null and nothing
+        is written back; nothing where the Python moves would run."""
+        args = self._kernel_args(path.shape[1])
+        if args is not None:
+            work, costs = np.array(path, dtype=float), np.zeros(len(path))
+            run = _Run.start(
+                len(work), work.shape[1], self.params.delta_bar, np.zeros(len(work) - 1)
+            )
+            self._robot_pass(args, run, work, costs, 0, NEBResult(work, costs))
+
     def _robot_pass(self, args: tuple, run: _Run, path, costs, i: int, res: NEBResult) -> None:
         """Robot ``i``'s moves at every interior waypoint, compiled; counts into ``res``."""
         counters = np.zeros(len(COUNTERS), dtype=np.int64)

@@ -514,8 +514,8 @@ def warm_up(problem: Problem, config: PipelineConfig | None = None) -> float:
 
     :func:`run_pipeline` calls it before its clock starts and ``gcm plan`` leaves its time out
     of ``--time-limit`` ("compilation aside"), so a first run on a fresh cache (tens of
-    seconds of compiling) plans, smooths and shortcuts as far as a later one. After the first
-    call in a process it costs microseconds. The checker's evaluation count is left as it was.
+    seconds of compiling) plans, smooths and shortcuts as far as a later one. Later calls cost
+    about a millisecond (four robots). The checker's evaluation count is left as it was.
     """
     t0 = time.perf_counter()
     cfg = config if config is not None else PipelineConfig()
@@ -526,6 +526,7 @@ def warm_up(problem: Problem, config: PipelineConfig | None = None) -> float:
     checker.evaluate_moved(a, 0, np.ascontiguousarray(a[:1, :3]))
     for x, y in ((a, b), (sc.start, sc.goal)):  # the tree's copies and the scenario's own
         checker.check_motion(x, y)  # (read-only arrays type, and compile, apart)
+    checker.costs_if_valid(np.stack([a, b]))  # its coarse-to-fine order (Python shortcuts)
     problem.model.evaluate(a[None])
     problem.objective.path_cost(np.stack([a, b]), n_samples=2)
     _simplify.warm_up(problem, cfg.simplifier())

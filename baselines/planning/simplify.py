@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from baselines.planning.defaults import NEB_ITERS, SHORTCUT_ITERS, SHORTCUT_ROUNDS
-from baselines.planning.neb import NEBParams, NEBResult, NEBSmoother, _Run
+from baselines.planning.neb import NEBParams, NEBSmoother
 from baselines.planning.shortcut import ShortcutParams, Shortcutter
 
 __all__ = ["SimplifyConfig", "Simplified", "simplify", "warm_up"]
@@ -102,21 +102,15 @@ def warm_up(problem, config: SimplifyConfig | None = None) -> None:
     """Compile (or load from numba's cache) the compiled moves for ``problem``'s argument types.
 
     Callers with a wall budget call it before their clock starts, so that a first run (a fresh
-    cache: about 10 s of compiling) smooths and shortcuts as far as every later run does; after
-    the first call in a process it costs microseconds. Nothing is done where the moves run in
-    Python (see :func:`~baselines.planning.compiled.compiled_model_args`).
+    cache: about 10 s of compiling) smooths and shortcuts as far as every later run does; later
+    calls cost well under a millisecond. Nothing is done where the moves run in Python (see
+    :func:`~baselines.planning.compiled.compiled_model_args`).
     """
     cfg = config if config is not None else SimplifyConfig()
     start = np.ascontiguousarray(problem.scenario.start, dtype=float)
-    n = start.shape[0]
-    smoother = NEBSmoother(problem.checker, problem.objective, cfg.neb, compiled=cfg.compiled)
-    args = smoother._kernel_args(n)
-    if args is None:
-        return
     path = np.repeat(start[None], 3, axis=0)  # three equal waypoints: every move is null
-    run = _Run.start(3, n, cfg.neb.delta_bar, np.zeros(2))
     before = problem.checker.n_evaluations
-    smoother._robot_pass(args, run, path, np.zeros(3), 0, NEBResult(path, np.zeros(3)))
+    NEBSmoother(problem.checker, problem.objective, cfg.neb, compiled=cfg.compiled).warm_up(path)
     Shortcutter(problem.checker, problem.objective, compiled=cfg.compiled).warm_up(path[:2])
     problem.checker.n_evaluations = before  # statistics count real work only
 

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from baselines.planning.defaults import RESOLUTION
 from baselines.planning.space import FleetSpace, segment_configs
@@ -270,20 +271,30 @@ _ORDERS: dict[int, np.ndarray] = {}
 
 
 def _coarse_to_fine(n: int) -> np.ndarray:
-    """A permutation of ``range(n)``: every 2^m-th index (largest power first), then finer."""
+    """:func:`coarse_to_fine_order` of ``n``, cached (read-only)."""
     out = _ORDERS.get(n)
     if out is None:
-        order, seen = [], np.zeros(n, dtype=bool)
-        step = 1
-        while 2 * step <= n:
-            step *= 2
-        while step >= 1:
-            for j in range(step - 1, n, step):
-                if not seen[j]:
-                    seen[j] = True
-                    order.append(j)
-            step //= 2
-        out = np.array(order, dtype=np.intp)
+        out = coarse_to_fine_order(n)
+        out.setflags(write=False)
         if len(_ORDERS) < 4096:
             _ORDERS[n] = out
     return out
+
+
+@njit(cache=True)
+def coarse_to_fine_order(n):
+    """A permutation of ``range(n)``: every 2^m-th index (largest power first), then finer."""
+    order = np.empty(n, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.bool_)
+    step = 1
+    while 2 * step <= n:
+        step *= 2
+    m = 0
+    while step >= 1:
+        for j in range(step - 1, n, step):
+            if not seen[j]:
+                seen[j] = True
+                order[m] = j
+                m += 1
+        step //= 2
+    return order
