@@ -13,14 +13,20 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
 * ``graph``: ``models/graph_bc_randomforest_detour`` (the graph policy, mixed fleets), and
   ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
 * ``local``: ``models/graph_bc_randomforest_local`` (the fully local variant, trained and run
-  with ``task_config.local_only``).
+  with ``task_config.local_only``);
+* ``graph+rl``: ``models/graph_mappo_randomforest`` (the graph policy fine-tuned by MAPPO,
+  ``train/mappo_graph.py``), and ``graph+rl+shield``: the same behind the shield.
+
+``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
+name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
+rows.
 
 A saved policy runs with the ``task_config`` it was trained with (its ``meta.env_kwargs``); the
 privileged rows take the graph policy's. Every result is written to ``OUT/n{N}/{row}.json``
-(the ``gcm evaluate --json`` document) and skipped on a rerun with the same seeds, so an
-interrupted run resumes (``--cached`` only tabulates what is there). The Markdown tables go to
-stdout and ``OUT/table.md``, headed by the commit the code ran at (``+ uncommitted changes``
-when the tree differs from it) and the load::
+(the ``gcm evaluate --json`` document, with the row's policy spec) and skipped on a rerun with
+the same seeds and the same policy, so an interrupted run resumes (``--cached`` only tabulates
+what is there). The Markdown tables go to stdout and ``OUT/table.md``, headed by the commit the
+code ran at (``+ uncommitted changes`` when the tree differs from it) and the load::
 
     PYTHONPATH=. .venv/bin/python benchmarks/learning_tables.py --seeds 2000000-2000099 \\
         --sizes 3,4,6,8,10 --out out/learning_tables
@@ -43,6 +49,7 @@ from benchmarks.common import command_line, write_json  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "gcm_env/RandomForest-v1"
 GRAPH = "models/graph_bc_randomforest_detour"
+GRAPH_RL = "models/graph_mappo_randomforest"
 #: row name -> (policy spec, shielded)
 ROWS: dict[str, tuple[str, bool]] = {
     "expert": ("expert", False),
@@ -51,7 +58,23 @@ ROWS: dict[str, tuple[str, bool]] = {
     "graph": (GRAPH, False),
     "graph+shield": (GRAPH, True),
     "local": ("models/graph_bc_randomforest_local", False),
+    "graph+rl": (GRAPH_RL, False),
+    "graph+rl+shield": (GRAPH_RL, True),
 }
+
+
+def parse_overrides(items: list[str]) -> dict[str, tuple[str, bool]]:
+    """The rows with ``--policy ROW=SPEC`` applied (the row keeps its shield setting)."""
+    rows = dict(ROWS)
+    for item in items:
+        name, sep, spec = item.partition("=")
+        if not sep or not spec or name not in ROWS:
+            raise SystemExit(
+                f"learning_tables: --policy must be ROW=SPEC with ROW one of {list(ROWS)}, "
+                f"got {item!r}"
+            )
+        rows[name] = (spec, ROWS[name][1])
+    return rows
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -81,9 +104,14 @@ def commit() -> str:
     return head + (" + uncommitted changes" if dirty else "")
 
 
+def _path(spec: str) -> Path:
+    """Where a saved policy's spec points (relative specs are read from the repository)."""
+    return Path(spec) if Path(spec).is_absolute() else ROOT / spec
+
+
 def policy_task_config(spec: str) -> dict[str, Any]:
     """The ``task_config`` a saved policy was trained with (``{}`` for a named policy)."""
-    path = ROOT / spec
+    path = _path(spec)
     if not path.exists():
         return {}
     from baselines.policies.policy_nets import load_policy_file
@@ -111,27 +139,30 @@ def run_row(
     fallback: dict,
     cached: bool = False,
     env_id: str = ENV_ID,
+    rows: dict[str, tuple[str, bool]] | None = None,
 ) -> dict | None:
-    """The evaluation document of one row and fleet size (from ``out`` if already there; with
-    ``cached``, None when it is not). ``n`` None: ``env_id``'s own fleet (a fixed scenario)."""
+    """The evaluation document of one row and fleet size (from ``out`` if already there for the
+    same seeds and policy; with ``cached``, None when it is not). ``n`` None: ``env_id``'s own
+    fleet (a fixed scenario). ``rows``: the row table (default :data:`ROWS`)."""
     from baselines.data.evaluate import evaluate
+    from baselines.policies.controllers import CONTROLLERS
 
-    spec, shielded = ROWS[name]
+    spec, shielded = (rows or ROWS)[name]
     folder = out / (f"n{n}" if n is not None else env_id.split("/")[-1])
     path = folder / f"{name.replace('+', '_')}.json"
     if path.is_file():
         doc = json.loads(path.read_text())
-        if [r["seed"] for r in doc["episodes"]] == seeds:
+        if [r["seed"] for r in doc["episodes"]] == seeds and doc.get("spec") == spec:
             return doc
     if cached:
         return None
-    if spec.startswith("models/") and not (ROOT / spec).exists():
+    named = spec == "expert" or spec in CONTROLLERS
+    if not named and not _path(spec).exists():
         print(f"learning_tables: {spec} is missing, row {name!r} left out", file=sys.stderr)
         return None
     kwargs = env_kwargs_for(spec, n, fallback)
-    target = str(ROOT / spec) if spec.startswith("models/") else spec
-    doc = evaluate(target, env_id, seeds, kwargs, shield=shielded)
-    doc["row"] = name
+    doc = evaluate(spec if named else str(_path(spec)), env_id, seeds, kwargs, shield=shielded)
+    doc["row"], doc["spec"] = name, spec
     write_json(path, doc)
     return doc
 
@@ -141,7 +172,8 @@ def _pct(x: float) -> str:
 
 
 def table(n: int | str, docs: dict[str, dict]) -> str:
-    """The Markdown table of one fleet size (or, for a fixed scenario, its env id)."""
+    """The Markdown table of one fleet size (or, for a fixed scenario, its env id); each row
+    names the policy its document was evaluated with."""
     expert = docs.get("expert")
     expert_ms = expert["summary"]["compute_s_median"] * 1e3 if expert else None
     title = (
@@ -168,7 +200,7 @@ def table(n: int | str, docs: dict[str, dict]) -> str:
             share = f"1/{expert_ms / ms:.0f}" if ms <= expert_ms else f"{ms / expert_ms:.1f} x"
         shield = f"{100 * s['shield_rate']:.1f}" if "shield_rate" in s else "-"
         lines.append(
-            f"| {name} (`{ROWS[name][0]}`) | {s['episodes']} | {_pct(s['success_rate'])} "
+            f"| {name} (`{doc['spec']}`) | {s['episodes']} | {_pct(s['success_rate'])} "
             f"[{_pct(lo)}, {_pct(hi)}] | {_pct(s['violation_rate'])} ({causes}) | {shield} "
             f"| {ms:.1f} | {share} |"
         )
@@ -189,6 +221,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--cached", action="store_true", help="only tabulate the results already in --out"
     )
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        metavar="ROW=SPEC",
+        help="point a row at another policy (repeatable), e.g. graph=runs/graph_bc",
+    )
     args = p.parse_args(argv)
     seeds = parse_seeds(args.seeds)
     try:
@@ -202,6 +241,7 @@ def main(argv: list[str] | None = None) -> None:
             f"learning_tables: unknown rows {unknown} (known: {list(ROWS)}) or a fleet size < 2"
             f" in {sizes}"
         )
+    table_rows = parse_overrides(args.policy)
     out = Path(args.out)
     fallback = policy_task_config(GRAPH) or {"rays": "ring"}
     head = commit()
@@ -211,7 +251,7 @@ def main(argv: list[str] | None = None) -> None:
     for n in sizes if generated else [None]:
         docs = {}
         for name in rows:
-            doc = run_row(name, n, seeds, out, fallback, args.cached, args.env)
+            doc = run_row(name, n, seeds, out, fallback, args.cached, args.env, table_rows)
             if doc is not None:
                 docs[name] = doc
                 s = doc["summary"]

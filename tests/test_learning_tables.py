@@ -9,7 +9,7 @@ import pytest
 from benchmarks import learning_tables as lt
 
 
-def _doc(seeds, success, compute_s, shield=None):
+def _doc(seeds, success, compute_s, shield=None, spec=None, row="graph"):
     summary = {
         "episodes": len(seeds), "success_rate": success, "success_ci95": [0.1, 0.9],
         "violation_rate": 0.5, "violations_by_cause": {"obstacle": 1},
@@ -17,7 +17,8 @@ def _doc(seeds, success, compute_s, shield=None):
     }  # fmt: skip
     if shield is not None:
         summary["shield_rate"] = shield
-    return {"episodes": [{"seed": s} for s in seeds], "summary": summary}
+    spec = spec or lt.ROWS[row][0]
+    return {"episodes": [{"seed": s} for s in seeds], "summary": summary, "spec": spec}
 
 
 def test_seeds_parse_and_refuse():
@@ -29,9 +30,10 @@ def test_seeds_parse_and_refuse():
 def test_cached_rows_tabulate_with_compute_shares(tmp_path, capsys):
     seeds = [1, 2]
     (tmp_path / "n4").mkdir()
-    (tmp_path / "n4" / "expert.json").write_text(json.dumps(_doc(seeds, 1.0, 2.0)))
+    (tmp_path / "n4" / "expert.json").write_text(json.dumps(_doc(seeds, 1.0, 2.0, row="expert")))
     (tmp_path / "n4" / "graph.json").write_text(json.dumps(_doc(seeds, 0.5, 0.02)))
-    (tmp_path / "n4" / "graph_shield.json").write_text(json.dumps(_doc(seeds, 0.5, 4.0, 0.25)))
+    shielded = _doc(seeds, 0.5, 4.0, 0.25, row="graph+shield")
+    (tmp_path / "n4" / "graph_shield.json").write_text(json.dumps(shielded))
     (tmp_path / "n4" / "local.json").write_text(json.dumps(_doc([9], 0.0, 0.1)))  # other seeds
     lt.main(["--seeds", "1-2", "--sizes", "4,10", "--out", str(tmp_path), "--cached"])
     text = (tmp_path / "table.md").read_text()
@@ -58,3 +60,22 @@ def test_another_env_is_one_table_at_its_own_fleet(tmp_path, monkeypatch):
         "start_noise": 0.1, "task_config": {"rays": "ring"}
     }  # fmt: skip
     assert lt.env_kwargs_for("expert", 6, {})["generator_kwargs"] == {"n_robots": 6}
+
+
+def test_a_cached_result_of_another_policy_is_not_this_rows(tmp_path):
+    seeds = [1]
+    (tmp_path / "n4").mkdir()
+    other = _doc(seeds, 0.9, 0.02, spec="runs/some_other_graph")
+    (tmp_path / "n4" / "graph.json").write_text(json.dumps(other))
+    lt.main(["--seeds", "1", "--sizes", "4", "--rows", "graph", "--out", str(tmp_path), "--cached"])
+    assert "| graph (" not in (tmp_path / "table.md").read_text()
+    # pointed at that policy, the row reads the same file and names the policy it ran
+    argv = ["--seeds", "1", "--sizes", "4", "--rows", "graph", "--out", str(tmp_path), "--cached"]
+    lt.main([*argv, "--policy", "graph=runs/some_other_graph"])
+    assert "| graph (`runs/some_other_graph`) | 1 | 90 %" in (tmp_path / "table.md").read_text()
+
+
+@pytest.mark.parametrize("bad", ["graph", "nosuchrow=models/x", "graph="])
+def test_a_malformed_policy_override_names_itself(bad):
+    with pytest.raises(SystemExit, match="--policy must be ROW=SPEC"):
+        lt.parse_overrides([bad])
