@@ -21,7 +21,11 @@ native vector env cannot hold), so the fleets are stepped in turn. Each rollout 
 fleet size of ``--fleet-sizes``: its ``--num-envs`` fleets (densities of ``--densities`` in turn)
 step ``--num-steps`` times; fleets of the other sizes wait mid-episode for their next turn.
 The first ``--critic-warmup`` rollouts fit only the critic, so the clone is not pushed around
-by an untrained value. Every ``--eval-every`` rollouts the deterministic actor runs
+by an untrained value; after them, ``--anchor-coef`` keeps the actor's mean near the clone's
+action on the rollout's states (a behaviour-cloning term, as DAPG and BC-regularised PPO do)
+and ``--target-kl`` ends a rollout's epochs early (CleanRL): without both, the first
+fine-tune (``--anchor-coef 0 --target-kl 0 --log-std-init -1.5 --learning-rate 1e-4``) took
+the clone from 53 % to 0 % validation success within 40 k steps. Every ``--eval-every`` rollouts the deterministic actor runs
 ``--eval-episodes`` validation maps per size (``gcm evaluate``'s protocol); the best mean
 success so far is kept as ``policy.pt`` (the initial policy included: a fine-tune that only
 loses keeps its start, and ``curve.json`` says so).
@@ -79,11 +83,11 @@ class Args:
     """steps per fleet per rollout"""
     max_episode_steps: int = 600
     """time limit of a training episode (the evaluations use the env's own)"""
-    critic_warmup: int = 8
+    critic_warmup: int = 24
     """first rollouts that fit only the critic"""
-    log_std_init: float = -1.5
+    log_std_init: float = -2.5
     """initial log-std of the Gaussian around the clone's action"""
-    learning_rate: float = 1e-4
+    learning_rate: float = 3e-5
     """Adam step of the actor"""
     critic_learning_rate: float = 1e-3
     """Adam step of the critic"""
@@ -99,6 +103,12 @@ class Args:
     """PPO clip"""
     ent_coef: float = 0.0
     """entropy bonus"""
+    anchor_coef: float = 1.0
+    """weight of the squared distance between the actor's mean and the initial policy's action
+    on the rollout's states (keeps the fine-tune near the clone; 0: plain MAPPO)"""
+    target_kl: float = 0.02
+    """stop a rollout's epochs once the approximate KL to the rollout's policy exceeds this
+    (CleanRL's target_kl; 0: never)"""
     max_grad_norm: float = 0.5
     """gradient clip"""
     critic_hidden: int = 128
@@ -215,6 +225,7 @@ def train(args: Args) -> dict:
     by_size: dict = {}
     for kw in settings:
         by_size.setdefault((kw.get("generator_kwargs") or {}).get("n_robots"), []).append(kw)
+    anchor = copy.deepcopy(actor).eval().requires_grad_(False)  # the clone, for anchor_coef
     agent = Agent(actor.train(), args.critic_hidden, args.log_std_init)
     opt_actor = torch.optim.Adam(
         [*agent.actor.parameters(), agent.log_std], lr=args.learning_rate, eps=1e-5
@@ -270,12 +281,17 @@ def train(args: Args) -> dict:
         adv, ret = gae(rew, val, next_value, done, args.gamma, args.gae_lambda)
         n_samples = t_ * b_
         flat_obs = obs_buf.reshape(n_samples, *obs.shape[1:])
+        with torch.no_grad():
+            flat_anchor = anchor.raw(flat_obs) if args.anchor_coef else None
         flat_act = act_buf.reshape(n_samples, *act_buf.shape[2:])
         flat_logp = logp.reshape(n_samples, -1)
         flat_adv, flat_ret = adv.reshape(-1), ret.reshape(-1)
         warm = rollout <= args.critic_warmup
         mb = max(1, n_samples // args.num_minibatches)
+        approx_kl = 0.0
         for _ in range(args.update_epochs):
+            if not warm and args.target_kl and approx_kl > args.target_kl:
+                break
             perm = torch.randperm(n_samples)
             for start in range(0, n_samples, mb):
                 idx = perm[start : start + mb]
@@ -287,12 +303,17 @@ def train(args: Args) -> dict:
                 if warm:
                     continue
                 d = agent.dist(flat_obs[idx])
-                ratio = (d.log_prob(flat_act[idx]).sum(-1) - flat_logp[idx]).exp()  # (mb, N)
+                log_ratio = d.log_prob(flat_act[idx]).sum(-1) - flat_logp[idx]  # (mb, N)
+                ratio = log_ratio.exp()
+                with torch.no_grad():  # CleanRL's estimator, (ratio - 1) - log ratio
+                    approx_kl = max(approx_kl, float(((ratio - 1) - log_ratio).mean()))
                 a_ = flat_adv[idx]
                 a_ = ((a_ - a_.mean()) / (a_.std() + 1e-8))[:, None]
                 clipped = ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)
                 pg = torch.max(-a_ * ratio, -a_ * clipped).mean()
                 loss = pg - args.ent_coef * d.entropy().sum(-1).mean()
+                if args.anchor_coef:
+                    loss = loss + args.anchor_coef * ((d.loc - flat_anchor[idx]) ** 2).mean()
                 opt_actor.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(
@@ -306,6 +327,7 @@ def train(args: Args) -> dict:
             "success_rate": float(np.mean([e["success"] for e in ended])) if ended else None,
             "return": float(np.mean([e["return"] for e in ended])) if ended else None,
             "log_std": float(agent.log_std.detach().mean()),
+            "approx_kl": approx_kl,
             "critic_only": warm,
             "wall_s": round(time.time() - t0, 1),
         }
