@@ -55,3 +55,16 @@ def test_a_tiny_run_moves_the_actor_and_the_same_seed_repeats_it(tmp_path):
 def test_an_init_that_is_not_a_graph_policy_is_refused(tmp_path):
     with pytest.raises(ValueError, match="bc_dagger_central_academic.*not a GraphPolicy"):
         train(tiny_args(tmp_path / "x", init="models/bc_dagger_central_academic"))
+
+
+def test_validation_kwargs_per_size_drop_the_density_and_add_no_generator():
+    from train.mappo_graph import _first_per_size
+
+    fixed = {"start_noise": 0.1}
+    assert _first_per_size([fixed]) == {None: fixed}  # a fixed scenario takes no generator
+    mixed = [
+        {"generator_kwargs": {"n_robots": n, "density": d}} for n in (3, 6) for d in (0.04, 0.08)
+    ]
+    assert _first_per_size(mixed) == {
+        3: {"generator_kwargs": {"n_robots": 3}}, 6: {"generator_kwargs": {"n_robots": 6}}
+    }  # fmt: skip

@@ -25,8 +25,9 @@ by an untrained value; after them, ``--anchor-coef`` keeps the actor's mean near
 action on the rollout's states (a behaviour-cloning term, as DAPG and BC-regularised PPO do)
 and ``--target-kl`` ends a rollout's epochs early (CleanRL): without both, the first
 fine-tune (``--anchor-coef 0 --target-kl 0 --log-std-init -1.5 --learning-rate 1e-4``) took
-the clone from 53 % to 0 % validation success within 40 k steps. Every ``--eval-every`` rollouts the deterministic actor runs
-``--eval-episodes`` validation maps per size (``gcm evaluate``'s protocol); the best mean
+the clone from 53 % validation success to 16 % at 41 k steps and 0 % at 82 k. Every
+``--eval-every`` rollouts the deterministic actor runs ``--eval-episodes`` validation maps per
+size (``gcm evaluate``'s protocol); the best mean
 success so far is kept as ``policy.pt`` (the initial policy included: a fine-tune that only
 loses keeps its start, and ``curve.json`` says so).
 
@@ -206,8 +207,10 @@ def _first_per_size(settings: list[dict]) -> dict:
     for kw in settings:
         n = (kw.get("generator_kwargs") or {}).get("n_robots")
         if n not in out:
-            gen = {k: v for k, v in (kw.get("generator_kwargs") or {}).items() if k != "density"}
-            out[n] = {**kw, "generator_kwargs": gen}
+            out[n] = dict(kw)
+            if "generator_kwargs" in kw:
+                gen = {k: v for k, v in kw["generator_kwargs"].items() if k != "density"}
+                out[n]["generator_kwargs"] = gen
     return out
 
 
