@@ -10,7 +10,7 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
 * ``expert``: the planner expert; ``teacher``: the ``predictive-field`` controller;
 * ``deepsets``: ``models/bc_mpc_per_robot_randomforest_ring_r16`` (the per-robot network with
   pooled neighbour slots, trained on 4 robots);
-* ``graph``: ``models/graph_bc_randomforest_detour`` (the graph policy, mixed fleets), and
+* ``graph``: ``models/graph_bc_randomforest_detour3`` (the graph policy, mixed fleets), and
   ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
 * ``local``: ``models/graph_bc_randomforest_local`` (the fully local variant, trained and run
   with ``task_config.local_only``);
@@ -48,7 +48,7 @@ from benchmarks.common import command_line, write_json  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "gcm_env/RandomForest-v1"
-GRAPH = "models/graph_bc_randomforest_detour"
+GRAPH = "models/graph_bc_randomforest_detour3"
 GRAPH_RL = "models/graph_mappo_randomforest"
 #: row name -> (policy spec, shielded)
 ROWS: dict[str, tuple[str, bool]] = {
