@@ -68,3 +68,12 @@ def test_validation_kwargs_per_size_drop_the_density_and_add_no_generator():
     assert _first_per_size(mixed) == {
         3: {"generator_kwargs": {"n_robots": 3}}, 6: {"generator_kwargs": {"n_robots": 6}}
     }  # fmt: skip
+
+
+def test_the_kept_policy_has_more_success_or_as_much_in_fewer_steps():
+    from train.mappo_graph import better
+
+    assert better({"mean": 0.6, "steps": 400.0}, {"mean": 0.5, "steps": 200.0})
+    assert not better({"mean": 0.4, "steps": 100.0}, {"mean": 0.5, "steps": 200.0})
+    assert better({"mean": 1.0, "steps": 230.0}, {"mean": 1.0, "steps": 248.0})
+    assert not better({"mean": 0.0, "steps": None}, {"mean": 0.0, "steps": None})

@@ -28,8 +28,9 @@ fine-tune (``--anchor-coef 0 --target-kl 0 --log-std-init -1.5 --learning-rate 1
 the clone from 53 % validation success to 16 % at 41 k steps and 0 % at 82 k. Every
 ``--eval-every`` rollouts the deterministic actor runs ``--eval-episodes`` validation maps per
 size (``gcm evaluate``'s protocol); the best mean
-success so far is kept as ``policy.pt`` (the initial policy included: a fine-tune that only
-loses keeps its start, and ``curve.json`` says so).
+success so far (on a tie, the shorter successful episodes) is kept as ``policy.pt`` (the
+initial policy included: a fine-tune that only loses keeps its start, and ``curve.json`` says
+so); ``last.pt`` is the last evaluated actor.
 
 Outputs under ``--out``: ``policy.pt`` (a ``GraphPolicy``, view ``graph``, for ``gcm evaluate``
 on any fleet size), ``curve.json`` (per rollout: env steps, episodes ended, their success and
@@ -86,8 +87,9 @@ class Args:
     """time limit of a training episode (the evaluations use the env's own)"""
     critic_warmup: int = 24
     """first rollouts that fit only the critic"""
-    log_std_init: float = -2.5
-    """initial log-std of the Gaussian around the clone's action"""
+    log_std_init: float = -4.0
+    """initial log-std of the Gaussian around the clone's action (the clones are brittle: the
+    Academic graph clone keeps 6 of 6 episodes at a noise of std 0.02 and loses all 6 at 0.08)"""
     learning_rate: float = 3e-5
     """Adam step of the actor"""
     critic_learning_rate: float = 1e-3
@@ -191,14 +193,28 @@ class Fleets:
 
 
 def validate(path: Path, args: Args, settings: list[dict]) -> dict[str, float]:
-    """Success of the saved policy on ``--eval-episodes`` validation maps per fleet size."""
+    """Success of the saved policy on ``--eval-episodes`` validation maps per fleet size, their
+    mean, and ``steps``: the mean length of the successful episodes (None without one)."""
     seeds = VALIDATION_SEEDS[: args.eval_episodes]
     by_size: dict[str, float] = {}
+    lengths: list[int] = []
     for n, kwargs in _first_per_size(settings).items():
-        rows = evaluate(str(path), args.env_id, seeds, kwargs)["summary"]
-        by_size[str(n)] = float(rows["success_rate"])
+        doc = evaluate(str(path), args.env_id, seeds, kwargs)
+        by_size[str(n)] = float(doc["summary"]["success_rate"])
+        lengths += [row["steps"] for row in doc["episodes"] if row["success"]]
     by_size["mean"] = float(np.mean(list(by_size.values())))
+    by_size["steps"] = float(np.mean(lengths)) if lengths else None
     return by_size
+
+
+def better(score: dict, best: dict) -> bool:
+    """More validation success, or as much in fewer steps (a fine-tune that only makes the
+    episodes shorter is kept too)."""
+    if score["mean"] != best["mean"]:
+        return score["mean"] > best["mean"]
+    return (
+        score["steps"] is not None and best["steps"] is not None and score["steps"] < best["steps"]
+    )
 
 
 def _first_per_size(settings: list[dict]) -> dict:
@@ -338,7 +354,7 @@ def train(args: Args) -> dict:
         if not warm and ((args.eval_every and rollout % args.eval_every == 0) or last):
             save(out / "last.pt", steps)
             point["validation"] = score = validate(out / "last.pt", args, settings)
-            if score["mean"] > best["mean"]:
+            if better(score, best):
                 best = score
                 (out / "last.pt").replace(out / "policy.pt")
         curve.append(point)
