@@ -13,9 +13,7 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
 * ``graph``: ``models/graph_bc_randomforest_detour3`` (the graph policy, mixed fleets), and
   ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
 * ``local``: ``models/graph_bc_randomforest_local`` (the fully local variant, trained and run
-  with ``task_config.local_only``);
-* ``graph+rl``: ``models/graph_mappo_randomforest`` (the graph policy fine-tuned by MAPPO,
-  ``train/mappo_graph.py``), and ``graph+rl+shield``: the same behind the shield.
+  with ``task_config.local_only``).
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -49,7 +47,6 @@ from benchmarks.common import command_line, write_json  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "gcm_env/RandomForest-v1"
 GRAPH = "models/graph_bc_randomforest_detour3"
-GRAPH_RL = "models/graph_mappo_randomforest"
 #: row name -> (policy spec, shielded)
 ROWS: dict[str, tuple[str, bool]] = {
     "expert": ("expert", False),
@@ -58,8 +55,6 @@ ROWS: dict[str, tuple[str, bool]] = {
     "graph": (GRAPH, False),
     "graph+shield": (GRAPH, True),
     "local": ("models/graph_bc_randomforest_local", False),
-    "graph+rl": (GRAPH_RL, False),
-    "graph+rl+shield": (GRAPH_RL, True),
 }
 
 

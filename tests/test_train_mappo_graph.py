@@ -46,6 +46,7 @@ def test_a_tiny_run_moves_the_actor_and_the_same_seed_repeats_it(tmp_path):
     strip = [[{k: v for k, v in p.items() if k != "wall_s"} for p in c] for c in curves]
     assert strip[0] == strip[1]
     assert curves[0][-1]["fleet_size"] == 3 and "validation" in curves[0][-1]
+    assert "success_steps" in curves[0][-1] and "steps" in curves[0][-1]["validation"]
     start = _weights(f"{INIT}/policy.pt")
     last = [_weights(out / "last.pt") for out in runs]
     assert all(torch.equal(last[0][k], last[1][k]) for k in start)

@@ -34,7 +34,8 @@ so); ``last.pt`` is the last evaluated actor.
 
 Outputs under ``--out``: ``policy.pt`` (a ``GraphPolicy``, view ``graph``, for ``gcm evaluate``
 on any fleet size), ``curve.json`` (per rollout: env steps, episodes ended, their success and
-return; per evaluation: success per size), ``args.json``.
+return, the mean length of the successful ones; per evaluation: success per size and the
+successful episodes' mean length), ``args.json``.
 """
 
 from __future__ import annotations
@@ -160,6 +161,7 @@ class Fleets:
             for i in range(args.num_envs)
         ]
         self.ret = np.zeros(len(self.envs))
+        self.length = np.zeros(len(self.envs), dtype=int)
         for env in self.envs:
             self._reset(env)
 
@@ -180,10 +182,12 @@ class Fleets:
             _, r, term, trunc, info = env.step(actions[i].reshape(-1))
             rewards[i] = r
             self.ret[i] += r
+            self.length[i] += 1
             if term or trunc:
                 dones[i] = 1.0
-                ended.append({"success": bool(info["is_success"]), "return": self.ret[i]})
-                self.ret[i] = 0.0
+                success = bool(info["is_success"])
+                ended.append({"success": success, "return": self.ret[i], "steps": self.length[i]})
+                self.ret[i], self.length[i] = 0.0, 0
                 self._reset(env)
         return rewards, dones, ended
 
@@ -203,8 +207,12 @@ def validate(path: Path, args: Args, settings: list[dict]) -> dict[str, float]:
         by_size[str(n)] = float(doc["summary"]["success_rate"])
         lengths += [row["steps"] for row in doc["episodes"] if row["success"]]
     by_size["mean"] = float(np.mean(list(by_size.values())))
-    by_size["steps"] = float(np.mean(lengths)) if lengths else None
+    by_size["steps"] = _mean(lengths)
     return by_size
+
+
+def _mean(values: list) -> float | None:
+    return float(np.mean(values)) if values else None
 
 
 def better(score: dict, best: dict) -> bool:
@@ -345,6 +353,7 @@ def train(args: Args) -> dict:
             "episodes": len(ended),
             "success_rate": float(np.mean([e["success"] for e in ended])) if ended else None,
             "return": float(np.mean([e["return"] for e in ended])) if ended else None,
+            "success_steps": _mean([e["steps"] for e in ended if e["success"]]),
             "log_std": float(agent.log_std.detach().mean()),
             "approx_kl": approx_kl,
             "critic_only": warm,
