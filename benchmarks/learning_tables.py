@@ -12,7 +12,7 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   pooled neighbour slots, trained on 4 robots);
 * ``graph``: ``models/graph_bc_randomforest_detour3`` (the graph policy, mixed fleets), and
   ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
-* ``local``: ``models/graph_bc_randomforest_local`` (the fully local variant, trained and run
+* ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
   with ``task_config.local_only``).
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
@@ -54,7 +54,7 @@ ROWS: dict[str, tuple[str, bool]] = {
     "deepsets": ("models/bc_mpc_per_robot_randomforest_ring_r16", False),
     "graph": (GRAPH, False),
     "graph+shield": (GRAPH, True),
-    "local": ("models/graph_bc_randomforest_local", False),
+    "local": ("models/graph_bc_randomforest_local_detour", False),
 }
 
 
