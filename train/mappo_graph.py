@@ -308,12 +308,12 @@ def train(args: Args) -> dict:
         adv, ret = gae(rew, val, next_value, done, args.gamma, args.gae_lambda)
         n_samples = t_ * b_
         flat_obs = obs_buf.reshape(n_samples, *obs.shape[1:])
-        with torch.no_grad():
-            flat_anchor = anchor.raw(flat_obs) if args.anchor_coef else None
         flat_act = act_buf.reshape(n_samples, *act_buf.shape[2:])
         flat_logp = logp.reshape(n_samples, -1)
         flat_adv, flat_ret = adv.reshape(-1), ret.reshape(-1)
         warm = rollout <= args.critic_warmup
+        with torch.no_grad():  # the clone's actions, only for rollouts that move the actor
+            flat_anchor = anchor.raw(flat_obs) if args.anchor_coef and not warm else None
         mb = max(1, n_samples // args.num_minibatches)
         approx_kl = 0.0
         for _ in range(args.update_epochs):
