@@ -92,8 +92,7 @@ class SavedPolicy:
     """
 
     def __init__(self, path: str | Path) -> None:
-        import torch
-
+        from baselines.policies.numpy_nets import numpy_forward
         from baselines.policies.policy_nets import load_policy_file
 
         p = Path(path)
@@ -109,8 +108,9 @@ class SavedPolicy:
             )
         self.path = p
         self.name = self.meta.get("method", p.parent.name)
-        self._torch = torch
-        torch.set_num_threads(1)  # one small network: threads cost more than they give
+        # acting runs in numpy: the same arithmetic without torch's per-operator dispatch, which
+        # is most of the time of one fleet's step (baselines/policies/numpy_nets.py)
+        self._forward = numpy_forward(self.net)
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
         from baselines.policies.policy_nets import NEIGHBOUR_SLOT
@@ -135,10 +135,9 @@ class SavedPolicy:
         if self.view != "central":  # per_robot and graph read every robot's own observation
             sim = self._sim
             obs = sim.task.observe_agents(sim.state)
-        x = self._torch.as_tensor(np.asarray(obs, dtype=np.float32))
-        with self._torch.no_grad():
-            a = self.net(x[None])[0] if self.view == "central" else self.net(x)
-        return a.numpy().reshape(-1)
+        x = np.asarray(obs, dtype=np.float32)
+        a = self._forward(x[None])[0] if self.view == "central" else self._forward(x)
+        return a.reshape(-1)
 
 
 def make_policy(spec: str | Policy) -> Policy:
