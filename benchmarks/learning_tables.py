@@ -27,7 +27,10 @@ what is there). The Markdown tables go to stdout and ``OUT/table.md``, headed by
 code ran at (``+ uncommitted changes`` when the tree differs from it) and the load::
 
     PYTHONPATH=. .venv/bin/python benchmarks/learning_tables.py --seeds 2000000-2000099 \\
-        --sizes 3,4,6,8,10 --out out/learning_tables
+        --expert-seeds 2000000-2000019 --sizes 3,4,6,8,10 --out out/learning_tables
+
+``--expert-seeds`` runs the planner expert on fewer seeds (its planning at every reset costs
+seconds per episode): its row says how many, and the compute column compares medians.
 """
 
 from __future__ import annotations
@@ -205,6 +208,12 @@ def table(n: int | str, docs: dict[str, dict]) -> str:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seeds", default="2000000-2000099", help="A-B (inclusive) or A,B,...")
+    p.add_argument(
+        "--expert-seeds",
+        default="",
+        help="seeds of the expert row alone (the costly one: planning at every reset), e.g. the "
+        "first 20 of --seeds; default: --seeds",
+    )
     p.add_argument("--sizes", default="3,4,6,8,10", help="fleet sizes, comma-separated")
     p.add_argument("--rows", default=",".join(ROWS), help=f"rows, from {', '.join(ROWS)}")
     p.add_argument("--out", default="out/learning_tables", help="folder of the results")
@@ -225,6 +234,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = p.parse_args(argv)
     seeds = parse_seeds(args.seeds)
+    expert_seeds = parse_seeds(args.expert_seeds) if args.expert_seeds else seeds
     try:
         sizes = [int(v) for v in args.sizes.split(",")]
     except ValueError:
@@ -246,14 +256,17 @@ def main(argv: list[str] | None = None) -> None:
     for n in sizes if generated else [None]:
         docs = {}
         for name in rows:
-            doc = run_row(name, n, seeds, out, fallback, args.cached, args.env, table_rows)
+            row_seeds = expert_seeds if name == "expert" else seeds
+            doc = run_row(name, n, row_seeds, out, fallback, args.cached, args.env, table_rows)
             if doc is not None:
                 docs[name] = doc
                 s = doc["summary"]
                 print(f"n={n} {name}: success {s['success_rate']:.2f}", file=sys.stderr)
         sections.append(table(n if n is not None else args.env, docs))
     text = (
-        f"Commit {head}; {len(seeds)} seeds ({args.seeds}), `{args.env}`, `start_noise=0.1`; load "
+        f"Commit {head}; {len(seeds)} seeds ({args.seeds}"
+        + (f"; the expert {len(expert_seeds)}: {args.expert_seeds}" if args.expert_seeds else "")
+        + f"), `{args.env}`, `start_noise=0.1`; load "
         f"{load0:.1f} at start, {os.getloadavg()[0]:.1f} at end.\n"
         f"`{command_line('learning_tables.py', argv)}`\n\n" + "\n\n".join(sections) + "\n"
     )

@@ -79,3 +79,19 @@ def test_a_cached_result_of_another_policy_is_not_this_rows(tmp_path):
 def test_a_malformed_policy_override_names_itself(bad):
     with pytest.raises(SystemExit, match="--policy must be ROW=SPEC"):
         lt.parse_overrides([bad])
+
+
+def test_expert_seeds_apply_to_the_expert_row_alone(tmp_path):
+    """--expert-seeds: the expert row is read (or run) on its own seeds, the others on --seeds;
+    an expert file on --seeds is then not this table's row."""
+    (tmp_path / "n4").mkdir()
+    (tmp_path / "n4" / "expert.json").write_text(json.dumps(_doc([1], 1.0, 2.0, row="expert")))
+    (tmp_path / "n4" / "graph.json").write_text(json.dumps(_doc([1, 2, 3], 0.5, 0.2)))
+    lt.main(["--seeds", "1-3", "--expert-seeds", "1", "--sizes", "4", "--out", str(tmp_path),
+             "--cached", "--rows", "expert,graph"])  # fmt: skip
+    text = (tmp_path / "table.md").read_text()
+    assert "3 seeds (1-3; the expert 1: 1)" in text
+    lines = {line.split(" (")[0]: line for line in text.splitlines() if line.startswith("| ")}
+    assert "| 1 |" in lines["| expert"] and "1/10" in lines["| graph"]
+    lt.main(["--seeds", "1-3", "--sizes", "4", "--out", str(tmp_path), "--cached"])
+    assert "| expert" not in (tmp_path / "table.md").read_text()
