@@ -102,3 +102,16 @@ def test_saved_policy_acts_as_its_torch_network(tmp_path):
     sim = env.unwrapped.sim
     want = _torch(net, task.observe_agents(sim.state).astype(np.float32)).reshape(-1)
     np.testing.assert_allclose(policy.act(obs), want, atol=2e-6)
+
+
+def test_forward_benchmark_prints_both_sides_and_their_agreement(tmp_path, capsys):
+    import json
+
+    from benchmarks import bench_policy_forward
+
+    out = tmp_path / "forward.json"
+    bench_policy_forward.main(["--robots", "3", "--repeat", "2", "--json", str(out)])
+    printed = capsys.readouterr().out
+    assert "robots | numpy, us/step | torch, us/step" in printed and "\n3 | " in printed
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["robots"] == 3 and row["numpy_us"] > 0 and row["max_diff"] < 1e-5

@@ -40,7 +40,8 @@ def _layers(seq: nn.Sequential) -> list[tuple[np.ndarray, np.ndarray, bool]]:
 
 def _run(layers: list[tuple[np.ndarray, np.ndarray, bool]], x: np.ndarray) -> np.ndarray:
     for w, b, act in layers:
-        x = x @ w + b
+        x = x @ w
+        x += b
         if act:
             np.tanh(x, out=x)
     return x
