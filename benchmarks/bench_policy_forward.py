@@ -74,7 +74,9 @@ def main(argv: list[str] | None = None) -> None:
         numpy_us, torch_us = best_us(fast, x, args.repeat), best_us(slow, x, args.repeat)
         diff = float(np.abs(fast(x) - slow(x)).max())
         rows.append({"robots": n, "numpy_us": numpy_us, "torch_us": torch_us, "max_diff": diff})
-        print(f"{n if n is not None else 'its own'} | {numpy_us:.0f} | {torch_us:.0f} | {torch_us / numpy_us:.2f}x | {diff:.1e}")
+        label = "its own" if n is None else n
+        ratio = torch_us / numpy_us
+        print(f"{label} | {numpy_us:.0f} | {torch_us:.0f} | {ratio:.2f}x | {diff:.1e}")
     if args.json:
         write_json(args.json, {"machine": machine(), "policy": args.policy, "rows": rows})
 
