@@ -11,10 +11,10 @@ per configuration at 1024 on academic (10 us on forest), >= 20x the reference in
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
+from benchmarks.common import best_time
 from benchmarks.machine import machine_info
 from gcm_env.connectivity import GCMModel
 from gcm_env.reference import reference_adjacency
@@ -32,15 +32,6 @@ def sample_configs(scenario, n: int, rng: np.random.Generator) -> np.ndarray:
     )
     q[..., :3] = np.clip(q[..., :3], lo, hi)
     return q
-
-
-def best_time(fn, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def bench(name: str, repeat: int, rng: np.random.Generator) -> list[tuple]:

@@ -13,7 +13,6 @@ flat observation instead (its own fleet size only).
 from __future__ import annotations
 
 import argparse
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -22,20 +21,19 @@ import torch
 import gcm_env  # noqa: F401  (registers the ids)
 from baselines.policies.numpy_nets import numpy_forward
 from baselines.policies.policy_nets import load_policy_file
-from benchmarks.common import command_line, write_json
+from benchmarks.common import best_time, command_line, write_json
 from benchmarks.machine import machine, machine_info
 
 
 def best_us(fn, x, repeat: int, rounds: int = 3) -> float:
-    """Best-of-``rounds`` microseconds per call of ``fn(x)``."""
-    fn(x)  # warm
-    best = float("inf")
-    for _ in range(rounds):
-        t0 = time.perf_counter()
+    """Microseconds per call of ``fn(x)``: the best of ``rounds`` rounds of ``repeat`` calls."""
+
+    def calls() -> None:
         for _ in range(repeat):
             fn(x)
-        best = min(best, (time.perf_counter() - t0) / repeat)
-    return best * 1e6
+
+    fn(x)  # warm
+    return best_time(calls, rounds) / repeat * 1e6
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,11 +1,13 @@
-"""What the benchmark scripts share: statistics that skip missing runs, cells, command, JSON."""
+"""What the benchmark scripts share: statistics that skip missing runs, cells, command, JSON,
+the best-of timer."""
 
 from __future__ import annotations
 
 import json
 import statistics
 import sys
-from collections.abc import Iterable, Sequence
+import time
+from collections.abc import Callable, Iterable, Sequence
 from os import PathLike
 from typing import Any
 
@@ -39,3 +41,13 @@ def command_line(script: str, argv: Sequence[str] | None) -> str:
 def write_json(path: str | PathLike, doc: Any, *, indent: int = 1) -> None:
     """Write ``doc`` as JSON to ``path`` atomically (folders made; numpy scalars as floats)."""
     atomic_write_text(path, json.dumps(doc, indent=indent, default=float))
+
+
+def best_time(fn: Callable[[], Any], repeat: int) -> float:
+    """The shortest of ``repeat`` timed calls of ``fn()``, seconds."""
+    best = float("inf")
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
