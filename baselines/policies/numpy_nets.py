@@ -24,10 +24,10 @@ __all__ = ["numpy_forward"]
 Forward = Callable[[np.ndarray], np.ndarray]
 
 
-def _layers(seq: nn.Sequential) -> list[tuple[np.ndarray, np.ndarray, bool]]:
-    """``(W.T, b, tanh after)`` for each Linear of a Linear/Tanh sequence."""
+def _layers(seq: nn.Module) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+    """``(W.T, b, tanh after)`` for each Linear of a Linear/Tanh sequence (or of one Linear)."""
     out: list[tuple[np.ndarray, np.ndarray, bool]] = []
-    for module in seq:
+    for module in [seq] if isinstance(seq, nn.Linear) else seq:
         if isinstance(module, nn.Linear):
             w = module.weight.detach().numpy().astype(np.float32)
             out.append((np.ascontiguousarray(w.T), module.bias.detach().numpy().copy(), False))
@@ -47,12 +47,8 @@ def _run(layers: list[tuple[np.ndarray, np.ndarray, bool]], x: np.ndarray) -> np
     return x
 
 
-def _linear_of(module: nn.Module) -> list[tuple[np.ndarray, np.ndarray, bool]]:
-    return _layers(nn.Sequential(module)) if isinstance(module, nn.Linear) else _layers(module)
-
-
 def _mlp_forward(body: nn.Sequential, head: nn.Module, final: str) -> Forward:
-    layers = _layers(body) + _linear_of(head)
+    layers = _layers(body) + _layers(head)
 
     def forward(x: np.ndarray) -> np.ndarray:
         y = _run(layers, np.asarray(x, dtype=np.float32))
@@ -64,7 +60,7 @@ def _mlp_forward(body: nn.Sequential, head: nn.Module, final: str) -> Forward:
 def _per_robot_forward(net: nn.Module) -> Forward:
     from baselines.policies.policy_nets import NEIGHBOUR_SLOT
 
-    encoder, body = _layers(net.encoder), _layers(net.body) + _linear_of(net.head)
+    encoder, body = _layers(net.encoder), _layers(net.body) + _layers(net.head)
     own_dim = net.own_dim
 
     def forward(x: np.ndarray) -> np.ndarray:
