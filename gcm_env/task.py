@@ -189,13 +189,17 @@ def _score_kernel(
 
 
 @njit(cache=True)
-def _own_kernel(q, vel, goal, lo, inv_ext, inv_vmax, rays, inv_range, out, col):
-    """Per-robot features into out[m, i, col:col + 11 + R] (see Task.observe_agents)."""
+def _own_kernel(q, vel, goal, lo, inv_ext, inv_vmax, rays, inv_range, out, col, near_col,
+                inv_near):  # fmt: skip
+    """Per-robot features into out[m, i, col:col + 11 + R], and the near-goal offset into
+    out[m, i, near_col:near_col + 3] unless near_col < 0 (see Task.observe_agents)."""
     for m in range(q.shape[0]):
         for i in range(q.shape[1]):
             c = col
             for a in range(3):
                 out[m, i, c + a] = _clean((goal[i, a] - q[m, i, a]) * inv_ext[a])
+                if near_col >= 0:
+                    out[m, i, near_col + a] = _clean((goal[i, a] - q[m, i, a]) * inv_near)
                 out[m, i, c + 3 + a] = _clean(2.0 * (q[m, i, a] - lo[a]) * inv_ext[a] - 1.0)
                 out[m, i, c + 6 + a] = _clean(vel[m, i, a] * inv_vmax)
             out[m, i, c + 9] = math.sin(q[m, i, 3])
@@ -243,9 +247,9 @@ def _central_kernel(q, vel, goal, lo, inv_ext, inv_vmax, rays, inv_range, offset
 
 @njit(cache=True)
 def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range, out, col,
-                      with_lambda):  # fmt: skip
-    """Own alpha, lambda2 (unless not with_lambda) and neighbour slots into out[m, i, col:]
-    (see Task.observe_agents)."""
+                      with_lambda, gap):  # fmt: skip
+    """Own alpha, lambda2 (unless not with_lambda) and, ``gap`` columns further, the neighbour
+    slots into out[m, i, col:] (see Task.observe_agents)."""
     m_count, n = offsets.shape[0], offsets.shape[1]
     inv_range = 1.0 / d_range
     for m in range(m_count):
@@ -255,6 +259,7 @@ def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range,
             if with_lambda:
                 out[m, i, c] = _clean(lam[m] * inv_n)
                 c += 1
+            c += gap
             for j in range(n):
                 if j == i:
                     continue
@@ -313,6 +318,11 @@ class TaskConfig:
             neighbours within range pass it: no ``lambda2`` entry (the fleet's connectivity is
             global knowledge), so ``agent_obs_dim`` is one less. The centralised observation
             is the whole fleet's and keeps it.
+        near_goal_range: when > 0, m, the per-robot observations gain ``near_goal``, the goal
+            offset ``(goal_i - p_i) / near_goal_range`` clipped to [-1, 1], after ``lambda2``:
+            ``goal_offset`` is divided by the map's extent (20 m: the 0.3 m success radius
+            reads as 0.015), which leaves a learned policy blind to the last metre. 0 (the
+            default) keeps the layout of the shipped policies.
     """
 
     w_cost: float = 1.0
@@ -330,6 +340,7 @@ class TaskConfig:
     w_margin: float = 0.0
     safety_cost_info: bool = False
     local_only: bool = False
+    near_goal_range: float = 0.0
 
     @classmethod
     def v1(cls, horizon: int, **overrides) -> TaskConfig:
@@ -371,6 +382,7 @@ class TaskConfig:
             "violation_penalty",
             "bounds_margin",
             "w_margin",
+            "near_goal_range",
         ):
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0:
@@ -518,6 +530,7 @@ class Task:
             ("rays", r),
             ("alpha", 1),
             *((("lambda2", 1),) if not cfg.local_only else ()),
+            *((("near_goal", 3),) if cfg.near_goal_range > 0 else ()),
             ("neighbours", NEIGHBOUR_SLOT * (n - 1)),
         )
         self.agent_obs_dim = sum(k for _, k in self.agent_obs_layout)
@@ -603,6 +616,8 @@ class Task:
         ``lambda2``      1         ``lambda2 / N`` (the team's connectivity, which robots can
                                    estimate by a distributed power iteration); absent with
                                    ``TaskConfig.local_only``
+        ``near_goal``    3         ``(goal_i - p_i) / near_goal_range``; only with
+                                   ``TaskConfig.near_goal_range > 0``
         ``neighbours``   5(N-1)    one slot per other robot j, in index order: ``(p_j - p_i)
                                    / D`` (3), ``A_ij`` (1), mask (1); zeros with mask 0 when
                                    ``|p_j - p_i| >= D``
@@ -611,10 +626,15 @@ class Task:
         b = s.q.shape[:-2]
         n = self.n_robots
         out = np.empty((math.prod(b), n, self.agent_obs_dim), dtype=np.float32)
+        cfg = self.config
+        with_lambda = not cfg.local_only
+        near = cfg.near_goal_range > 0
         _own_kernel(
             *self._own_inputs(s),
             out,
             0,
+            12 + self.n_rays + int(with_lambda) if near else -1,
+            1.0 / cfg.near_goal_range if near else 0.0,
         )
         _neighbour_kernel(
             s.offsets.reshape(-1, n, n, 3),
@@ -626,7 +646,8 @@ class Task:
             self.neighbour_range,
             out,
             11 + self.n_rays,
-            not self.config.local_only,
+            with_lambda,
+            3 if near else 0,
         )
         return out.reshape(b + (n, self.agent_obs_dim))
 

@@ -134,6 +134,31 @@ def test_local_only_drops_the_global_lambda2():
         GCMEnv("open", task_config={"local_only": "yes"})
 
 
+@pytest.mark.parametrize("local_only", [False, True])
+def test_near_goal_range_adds_the_goal_offset_in_metres(local_only):
+    """TaskConfig.near_goal_range: three more own features after lambda2, the goal offset over
+    the range, clipped; every other feature is as without the option."""
+    q = np.array(load_scenario("open").start)
+    r = 0.5
+    plain, _, _ = _agents(q, local_only)
+    env = GCMEnv("open", task_config={"local_only": local_only, "near_goal_range": r})
+    env.reset(seed=0)
+    sim = env.sim
+    sim.state = sim.world.reset(q)
+    near = sim.task.observe_agents(sim.state)
+    layout = sim.task.agent_obs_layout
+    assert [k for k, _ in layout][-2:] == ["near_goal", "neighbours"]
+    col = sum(k for _, k in layout[:-2])
+    goal = np.array(load_scenario("open").goal)[:, :3]
+    expect = np.clip((goal - q[:, :3]) / r, -1.0, 1.0)
+    np.testing.assert_allclose(near[:, col : col + 3], expect, atol=1e-6)
+    np.testing.assert_array_equal(np.delete(near, range(col, col + 3), axis=1), plain)
+    sim.state = sim.world.reset(np.column_stack([goal + 0.1, q[:, 3]]))  # 0.1 m off the goal
+    np.testing.assert_allclose(sim.task.observe_agents(sim.state)[:, col : col + 3], -0.2, 1e-6)
+    with pytest.raises(ValueError, match="near_goal_range"):
+        GCMEnv("open", task_config={"near_goal_range": -1.0})
+
+
 def test_a_robot_cannot_tell_a_far_fleet_change_without_lambda2():
     """Moving a robot that robot 0 does not sense changes lambda2 and the full observation of
     robot 0, but not its local one."""
@@ -183,3 +208,21 @@ def test_bc_warm_start_loads_the_same_network_and_refuses_another(tmp_path):
         assert torch.equal(a, b)
     with pytest.raises(ValueError, match=r"--init .*policy.pt: a GraphPolicy"):
         warm_start(GraphPolicy(7, 4, (8,), 2), str(tmp_path / "policy.pt"))
+
+
+def test_bc_warm_start_widens_the_own_features_with_zero_weights(tmp_path):
+    """--init into a graph net with more own features (TaskConfig.near_goal_range appends
+    three): the new inputs start at zero weight, so the net acts as the file's policy."""
+    from train.bc import warm_start
+
+    src = GraphPolicy(7, 4, (16,), 2)
+    save_policy_file(tmp_path / "policy.pt", src, {"view": "graph"})
+    net = GraphPolicy(10, 4, (16,), 2)
+    warm_start(net, str(tmp_path))
+    narrow = torch.randn(3, 7 + SLOT * 2)  # 3 robots, 2 neighbour slots each
+    narrow[:, 7 + SLOT - 1 :: SLOT] = 1.0  # every neighbour in range
+    wide = torch.cat([narrow[:, :7], torch.randn(3, 3), narrow[:, 7:]], dim=1)
+    with torch.no_grad():
+        assert torch.allclose(net(wide), src(narrow), atol=1e-6)
+    with pytest.raises(ValueError, match="--init"):
+        warm_start(GraphPolicy(5, 4, (16,), 2), str(tmp_path))  # fewer features: refused

@@ -417,20 +417,39 @@ def _dataset_env(folder: Path) -> str:
 
 def warm_start(net, init: str) -> None:
     """Load the weights of policy file ``init`` (or ``init/policy.pt``) into ``net``, which
-    must be the same network with the same configuration (``ValueError`` naming the file)."""
+    must be the same network with the same configuration (``ValueError`` naming the file).
+
+    One exception: a :class:`GraphPolicy` may have more own features than the file's (an
+    observation option such as ``TaskConfig.near_goal_range`` appends them to the own block).
+    The encoder's weights on the new inputs start at zero, so the warm-started net acts
+    exactly as the file's policy until training gives them weight.
+    """
+    import torch
+
     from baselines.policies.policy_nets import load_policy_file
 
     path = Path(init)
     path = path / "policy.pt" if path.is_dir() else path
     other, _ = load_policy_file(path)
-    if type(other) is not type(net) or getattr(other, "config", None) != getattr(
-        net, "config", None
-    ):
+    mine, theirs = getattr(net, "config", None), getattr(other, "config", None)
+    state = other.state_dict()
+    widen = (
+        isinstance(net, GraphPolicy)
+        and type(other) is GraphPolicy
+        and {**theirs, "own_dim": mine["own_dim"]} == mine
+        and theirs["own_dim"] < mine["own_dim"]
+    )
+    if widen:
+        w = state["encoder.0.weight"]
+        extra = torch.zeros(w.shape[0], mine["own_dim"] - theirs["own_dim"], dtype=w.dtype)
+        state["encoder.0.weight"] = torch.cat([w, extra], dim=1)
+        print(f"--init {path}: {extra.shape[1]} new own features start with zero weights")
+    elif type(other) is not type(net) or theirs != mine:
         raise ValueError(
-            f"--init {path}: a {type(other).__name__} {getattr(other, 'config', '')}, this run "
-            f"builds a {type(net).__name__} {getattr(net, 'config', '')}"
+            f"--init {path}: a {type(other).__name__} {theirs or ''}, this run "
+            f"builds a {type(net).__name__} {mine or ''}"
         )
-    net.load_state_dict(other.state_dict())
+    net.load_state_dict(state)
 
 
 def make_net(args: Args, obs_dim: int, act_dim: int, n_robots: int):

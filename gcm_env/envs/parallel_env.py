@@ -58,6 +58,11 @@ class GCMParallelEnv(ParallelEnv):
     | lambda2 | 1 | the team's ``lambda2 / N`` |
     | neighbours | 5(N-1) | per other robot j: ``(p_j - p_i) / D`` (3), ``A_ij`` (1), mask (1) |
 
+    ``task_config={"local_only": True}`` drops the ``lambda2`` entry, and
+    ``task_config={"near_goal_range": r}`` (m) adds ``near_goal`` before the neighbours: the
+    goal offset ``/ r``, clipped, which still reads the last metre to the goal
+    (:class:`~gcm_env.task.TaskConfig`).
+
     Neighbour slots follow the robot index order (robot i's own slot left out); a robot farther
     than the neighbour range ``D`` (the scenario's communication range) fills its slot with
     zeros, mask 0.
