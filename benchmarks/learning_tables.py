@@ -13,7 +13,8 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
 * ``graph``: ``models/graph_bc_randomforest_detour3`` (the graph policy, mixed fleets), and
   ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
 * ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
-  with ``task_config.local_only``).
+  with ``task_config.local_only``), and ``local+shield``: the same behind the shield (the shield
+  itself reads the true state, as it does for ``graph+shield``).
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -50,6 +51,7 @@ from benchmarks.common import command_line, write_json  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "gcm_env/RandomForest-v1"
 GRAPH = "models/graph_bc_randomforest_detour3"
+LOCAL = "models/graph_bc_randomforest_local_detour"
 #: row name -> (policy spec, shielded)
 ROWS: dict[str, tuple[str, bool]] = {
     "expert": ("expert", False),
@@ -57,7 +59,8 @@ ROWS: dict[str, tuple[str, bool]] = {
     "deepsets": ("models/bc_mpc_per_robot_randomforest_ring_r16", False),
     "graph": (GRAPH, False),
     "graph+shield": (GRAPH, True),
-    "local": ("models/graph_bc_randomforest_local_detour", False),
+    "local": (LOCAL, False),
+    "local+shield": (LOCAL, True),
 }
 
 
