@@ -18,10 +18,11 @@ plan: $(STAMP)
 	.venv/bin/gcm plan academic --seed 0 --time-limit 60 --neb-iters 10 --out out/academic/plan.json
 	.venv/bin/gcm plot out/academic/plan.json --out out/academic
 
+# -n 2: pytest-xdist runs the suite on both cores of the CI machine (about half the time).
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 lint: $(STAMP)
 	$(PY) -m ruff check . && $(PY) -m ruff format --check .
