@@ -247,9 +247,10 @@ def _central_kernel(q, vel, goal, lo, inv_ext, inv_vmax, rays, inv_range, offset
 
 @njit(cache=True)
 def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range, out, col,
-                      with_lambda, gap):  # fmt: skip
+                      with_lambda, gap, cost, inv_cmax, cost_col):  # fmt: skip
     """Own alpha, lambda2 (unless not with_lambda) and, ``gap`` columns further, the neighbour
-    slots into out[m, i, col:] (see Task.observe_agents)."""
+    slots into out[m, i, col:]; the GCM cost / c_max into out[m, i, cost_col] unless
+    cost_col < 0 (see Task.observe_agents)."""
     m_count, n = offsets.shape[0], offsets.shape[1]
     inv_range = 1.0 / d_range
     for m in range(m_count):
@@ -259,6 +260,8 @@ def _neighbour_kernel(offsets, distances, adjacency, alpha, lam, inv_n, d_range,
             if with_lambda:
                 out[m, i, c] = _clean(lam[m] * inv_n)
                 c += 1
+            if cost_col >= 0:
+                out[m, i, cost_col] = _clean(cost[m] * inv_cmax)
             c += gap
             for j in range(n):
                 if j == i:
@@ -323,6 +326,10 @@ class TaskConfig:
             ``goal_offset`` is divided by the map's extent (20 m: the 0.3 m success radius
             reads as 0.015), which leaves a learned policy blind to the last metre. 0 (the
             default) keeps the layout of the shipped policies.
+        cost_feature: the per-robot observations gain ``gcm_cost``, ``c(lambda2) / c_max`` in
+            (0, 1] (1 at and below ``lambda2_min``), last of the own features: unlike
+            ``lambda2 / N`` it does not shrink with the fleet size (``lambda2_min / N`` is 0.02
+            with 10 robots). Global knowledge like ``lambda2``, so not with ``local_only``.
     """
 
     w_cost: float = 1.0
@@ -341,6 +348,7 @@ class TaskConfig:
     safety_cost_info: bool = False
     local_only: bool = False
     near_goal_range: float = 0.0
+    cost_feature: bool = False
 
     @classmethod
     def v1(cls, horizon: int, **overrides) -> TaskConfig:
@@ -398,9 +406,15 @@ class TaskConfig:
                 "TaskConfig.progress_scale must be 'metre' or 'start_distance', got "
                 f"{self.progress_scale!r}"
             )
-        if not isinstance(self.local_only, (bool, np.bool_)):
+        for name in ("local_only", "cost_feature"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(
+                    f"TaskConfig.{name} must be true or false, got {getattr(self, name)!r}"
+                )
+        if self.cost_feature and self.local_only:
             raise ValueError(
-                f"TaskConfig.local_only must be true or false, got {self.local_only!r}"
+                "TaskConfig.cost_feature is global knowledge (a function of lambda2): it cannot "
+                "be combined with local_only"
             )
         h = self.horizon
         if h is not None and (isinstance(h, bool) or int(h) != h or h < 1):
@@ -531,6 +545,7 @@ class Task:
             ("alpha", 1),
             *((("lambda2", 1),) if not cfg.local_only else ()),
             *((("near_goal", 3),) if cfg.near_goal_range > 0 else ()),
+            *((("gcm_cost", 1),) if cfg.cost_feature else ()),
             ("neighbours", NEIGHBOUR_SLOT * (n - 1)),
         )
         self.agent_obs_dim = sum(k for _, k in self.agent_obs_layout)
@@ -618,6 +633,8 @@ class Task:
                                    ``TaskConfig.local_only``
         ``near_goal``    3         ``(goal_i - p_i) / near_goal_range``; only with
                                    ``TaskConfig.near_goal_range > 0``
+        ``gcm_cost``     1         ``c(lambda2) / c_max``; only with
+                                   ``TaskConfig.cost_feature``
         ``neighbours``   5(N-1)    one slot per other robot j, in index order: ``(p_j - p_i)
                                    / D`` (3), ``A_ij`` (1), mask (1); zeros with mask 0 when
                                    ``|p_j - p_i| >= D``
@@ -647,7 +664,10 @@ class Task:
             out,
             11 + self.n_rays,
             with_lambda,
-            3 if near else 0,
+            3 * near + int(cfg.cost_feature),
+            s.cost.reshape(-1),
+            1.0 / self.c_max,
+            12 + self.n_rays + int(with_lambda) + 3 * near if cfg.cost_feature else -1,
         )
         return out.reshape(b + (n, self.agent_obs_dim))
 

@@ -159,6 +159,27 @@ def test_near_goal_range_adds_the_goal_offset_in_metres(local_only):
         GCMEnv("open", task_config={"near_goal_range": -1.0})
 
 
+@pytest.mark.parametrize("near", [0.0, 1.0])
+def test_cost_feature_is_the_gcm_cost_over_c_max_last_of_the_own_features(near):
+    q = np.array(load_scenario("open").start)
+    plain_env = GCMEnv("open", task_config={"near_goal_range": near})
+    env = GCMEnv("open", task_config={"near_goal_range": near, "cost_feature": True})
+    obs = []
+    for e in (plain_env, env):
+        e.reset(seed=0)
+        e.sim.state = e.sim.world.reset(q)
+        obs.append(e.sim.task.observe_agents(e.sim.state))
+    layout = env.sim.task.agent_obs_layout
+    assert [k for k, _ in layout][-2:] == ["gcm_cost", "neighbours"]
+    col = sum(k for _, k in layout[:-2])
+    c = float(env.sim.state.cost) / load_scenario("open").gcm.c_max
+    assert 0.0 < c <= 1.0
+    np.testing.assert_allclose(obs[1][:, col], c, rtol=1e-6)
+    np.testing.assert_array_equal(np.delete(obs[1], col, axis=1), obs[0])
+    with pytest.raises(ValueError, match="cost_feature"):
+        GCMEnv("open", task_config={"cost_feature": True, "local_only": True})
+
+
 def test_a_robot_cannot_tell_a_far_fleet_change_without_lambda2():
     """Moving a robot that robot 0 does not sense changes lambda2 and the full observation of
     robot 0, but not its local one."""

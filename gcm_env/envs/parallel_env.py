@@ -60,7 +60,8 @@ class GCMParallelEnv(ParallelEnv):
 
     ``task_config={"local_only": True}`` drops the ``lambda2`` entry, and
     ``task_config={"near_goal_range": r}`` (m) adds ``near_goal`` before the neighbours: the
-    goal offset ``/ r``, clipped, which still reads the last metre to the goal
+    goal offset ``/ r``, clipped, which still reads the last metre to the goal;
+    ``task_config={"cost_feature": True}`` adds ``gcm_cost``, ``c(lambda2) / c_max``, after it
     (:class:`~gcm_env.task.TaskConfig`).
 
     Neighbour slots follow the robot index order (robot i's own slot left out); a robot farther
