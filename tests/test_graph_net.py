@@ -247,3 +247,23 @@ def test_bc_warm_start_widens_the_own_features_with_zero_weights(tmp_path):
         assert torch.allclose(net(wide), src(narrow), atol=1e-6)
     with pytest.raises(ValueError, match="--init"):
         warm_start(GraphPolicy(5, 4, (16,), 2), str(tmp_path))  # fewer features: refused
+
+
+def test_a_policy_refuses_an_env_with_other_observation_options(tmp_path):
+    """The same feature count, other values: a net trained with near_goal_range 1 on an env
+    with 0.5 is refused by name, and runs on its own setting."""
+    from baselines.data.evaluate import SavedPolicy
+
+    env = GCMEnv("open", task_config={"near_goal_range": 0.5})
+    env.reset(seed=0)
+    task = env.sim.task
+    own = task.agent_obs_dim - NEIGHBOUR_SLOT * (task.n_robots - 1)
+    net = GraphPolicy(own, env.sim.dynamics.action_dim, (8,), rounds=2)
+    meta = {"view": "graph", "method": "t", "env_kwargs": {"task_config": {"near_goal_range": 1}}}
+    save_policy_file(tmp_path / "policy.pt", net, meta)
+    policy = SavedPolicy(tmp_path)
+    with pytest.raises(ValueError, match="near_goal_range=1"):
+        policy.reset(env)
+    same = GCMEnv("open", task_config={"near_goal_range": 1.0})
+    same.reset(seed=0)
+    policy.reset(same)

@@ -130,6 +130,27 @@ class SavedPolicy:
                 f"{got} ({task.n_rays} rays per robot, world_config rays={sim.world_config.rays!r})"
                 f"{hint}"
             )
+        self._check_observation_options(task.config)
+
+    #: TaskConfig fields that shape the per-robot observation without always changing its length
+    OBSERVATION_OPTIONS = ("local_only", "near_goal_range", "cost_feature")
+
+    def _check_observation_options(self, config: Any) -> None:
+        """Refuse an env whose observation options differ from those the network was trained
+        with (a near_goal_range of 0.5 instead of 1 gives the same length, other values)."""
+        from gcm_env.task import TaskConfig
+
+        trained = dict((self.meta.get("env_kwargs") or {}).get("task_config") or {})
+        if self.view == "central" or not trained:
+            return
+        default = TaskConfig()
+        for key in self.OBSERVATION_OPTIONS:
+            want = trained.get(key, getattr(default, key))
+            if want != getattr(config, key):
+                raise ValueError(
+                    f"{self.path}: trained with task_config {key}={want!r}, this env has "
+                    f"{getattr(config, key)!r}"
+                )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.view != "central":  # per_robot and graph read every robot's own observation
