@@ -12,6 +12,8 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   pooled neighbour slots, trained on 4 robots);
 * ``graph``: ``models/graph_bc_randomforest_detour3`` (the graph policy, mixed fleets), and
   ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
+* ``graph-near``: ``models/graph_bc_randomforest_near`` (the graph policy continued with
+  ``task_config.near_goal_range``, the goal offset in metres), and ``graph-near+shield``;
 * ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
   with ``task_config.local_only``), and ``local+shield``: the same behind the shield (the shield
   itself reads the true state, as it does for ``graph+shield``).
@@ -52,6 +54,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "gcm_env/RandomForest-v1"
 GRAPH = "models/graph_bc_randomforest_detour3"
 LOCAL = "models/graph_bc_randomforest_local_detour"
+NEAR = "models/graph_bc_randomforest_near"
 #: row name -> (policy spec, shielded)
 ROWS: dict[str, tuple[str, bool]] = {
     "expert": ("expert", False),
@@ -59,6 +62,8 @@ ROWS: dict[str, tuple[str, bool]] = {
     "deepsets": ("models/bc_mpc_per_robot_randomforest_ring_r16", False),
     "graph": (GRAPH, False),
     "graph+shield": (GRAPH, True),
+    "graph-near": (NEAR, False),
+    "graph-near+shield": (NEAR, True),
     "local": (LOCAL, False),
     "local+shield": (LOCAL, True),
 }
