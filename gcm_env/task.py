@@ -64,12 +64,14 @@ from gcm_env.world import WorldConfig, WorldState
 __all__ = [
     "CAUSES",
     "NEIGHBOUR_SLOT",
+    "OBSERVATION_OPTIONS",
     "VIOLATION_CAUSES",
     "EpisodeTrack",
     "Outcome",
     "Task",
     "TaskConfig",
     "is_violation",
+    "optional_own_features",
     "sample_start",
     "sample_starts",
 ]
@@ -421,6 +423,24 @@ class TaskConfig:
             raise ValueError(f"TaskConfig.horizon must be an integer >= 1 or None, got {h!r}")
 
 
+#: TaskConfig fields that add or drop per-robot observation features.
+OBSERVATION_OPTIONS = ("local_only", "near_goal_range", "cost_feature")
+
+
+def optional_own_features(config: TaskConfig | dict | None) -> tuple[tuple[str, int], ...]:
+    """The per-robot features after ``alpha`` that the observation options of ``config`` (a
+    :class:`TaskConfig`, or a ``task_config`` mapping as in a saved policy's env kwargs) put
+    there: ``(name, length)`` in layout order."""
+    given = config if isinstance(config, TaskConfig) else TaskConfig()
+    mapping = {} if isinstance(config, TaskConfig) else dict(config or {})
+    v = {key: mapping.get(key, getattr(given, key)) for key in OBSERVATION_OPTIONS}
+    return (
+        *((("lambda2", 1),) if not v["local_only"] else ()),
+        *((("near_goal", 3),) if v["near_goal_range"] > 0 else ()),
+        *((("gcm_cost", 1),) if v["cost_feature"] else ()),
+    )
+
+
 @dataclass
 class EpisodeTrack:
     """What the task remembers of each episode; arrays of the batch shape ``*b``, updated in
@@ -543,9 +563,7 @@ class Task:
             ("yaw_sin_cos", 2),
             ("rays", r),
             ("alpha", 1),
-            *((("lambda2", 1),) if not cfg.local_only else ()),
-            *((("near_goal", 3),) if cfg.near_goal_range > 0 else ()),
-            *((("gcm_cost", 1),) if cfg.cost_feature else ()),
+            *optional_own_features(cfg),
             ("neighbours", NEIGHBOUR_SLOT * (n - 1)),
         )
         self.agent_obs_dim = sum(k for _, k in self.agent_obs_layout)

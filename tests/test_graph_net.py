@@ -239,7 +239,7 @@ def test_bc_warm_start_widens_the_own_features_with_zero_weights(tmp_path):
     src = GraphPolicy(7, 4, (16,), 2)
     save_policy_file(tmp_path / "policy.pt", src, {"view": "graph"})
     net = GraphPolicy(10, 4, (16,), 2)
-    warm_start(net, str(tmp_path))
+    warm_start(net, str(tmp_path), {"near_goal_range": 1.0})
     narrow = torch.randn(3, 7 + SLOT * 2)  # 3 robots, 2 neighbour slots each
     narrow[:, 7 + SLOT - 1 :: SLOT] = 1.0  # every neighbour in range
     wide = torch.cat([narrow[:, :7], torch.randn(3, 3), narrow[:, 7:]], dim=1)
@@ -247,6 +247,16 @@ def test_bc_warm_start_widens_the_own_features_with_zero_weights(tmp_path):
         assert torch.allclose(net(wide), src(narrow), atol=1e-6)
     with pytest.raises(ValueError, match="--init"):
         warm_start(GraphPolicy(5, 4, (16,), 2), str(tmp_path))  # fewer features: refused
+    with pytest.raises(ValueError, match="--init"):  # 3 more features, but no option adds them
+        warm_start(GraphPolicy(10, 4, (16,), 2), str(tmp_path))
+    # trained with the cost feature: near_goal would land before it, so no widening
+    meta = {"view": "graph", "env_kwargs": {"task_config": {"cost_feature": True}}}
+    save_policy_file(tmp_path / "cost.pt", GraphPolicy(8, 4, (16,), 2), meta)
+    with pytest.raises(ValueError, match="--init"):
+        warm_start(GraphPolicy(11, 4, (16,), 2), str(tmp_path / "cost.pt"), {"near_goal_range": 1})
+    wide = GraphPolicy(12, 4, (16,), 2)  # cost, then near + cost: refused as well
+    with pytest.raises(ValueError, match="--init"):
+        warm_start(wide, str(tmp_path / "cost.pt"), {"near_goal_range": 1, "cost_feature": True})
 
 
 def test_a_policy_refuses_an_env_with_other_observation_options(tmp_path):

@@ -415,29 +415,34 @@ def _dataset_env(folder: Path) -> str:
     return json.loads(spec)["id"] if isinstance(spec, str) else ""
 
 
-def warm_start(net, init: str) -> None:
+def warm_start(net, init: str, task_config: dict | None = None) -> None:
     """Load the weights of policy file ``init`` (or ``init/policy.pt``) into ``net``, which
     must be the same network with the same configuration (``ValueError`` naming the file).
 
-    One exception: a :class:`GraphPolicy` may have more own features than the file's (an
-    observation option such as ``TaskConfig.near_goal_range`` appends them to the own block).
-    The encoder's weights on the new inputs start at zero, so the warm-started net acts
-    exactly as the file's policy until training gives them weight.
+    One exception: a :class:`GraphPolicy` may have more own features than the file's, when this
+    run's ``task_config`` adds observation options (``TaskConfig.near_goal_range``,
+    ``cost_feature``) whose features come after all of the file's. The encoder's weights on
+    the new inputs start at zero, so the warm-started net acts exactly as the file's policy
+    until training gives them weight.
     """
     import torch
 
     from baselines.policies.policy_nets import load_policy_file
+    from gcm_env.task import optional_own_features
 
     path = Path(init)
     path = path / "policy.pt" if path.is_dir() else path
-    other, _ = load_policy_file(path)
+    other, meta = load_policy_file(path)
     mine, theirs = getattr(net, "config", None), getattr(other, "config", None)
     state = other.state_dict()
+    old = optional_own_features((meta.get("env_kwargs") or {}).get("task_config"))
+    new = optional_own_features(task_config)
     widen = (
         isinstance(net, GraphPolicy)
         and type(other) is GraphPolicy
         and {**theirs, "own_dim": mine["own_dim"]} == mine
-        and theirs["own_dim"] < mine["own_dim"]
+        and new[: len(old)] == old
+        and theirs["own_dim"] + sum(k for _, k in new[len(old) :]) == mine["own_dim"]
     )
     if widen:
         w = state["encoder.0.weight"]
@@ -504,7 +509,7 @@ def train_one(args: Args) -> dict:
     n0 = min(train)
     net = make_net(args, train[n0][0].shape[-1], train[n0][1].shape[-1], n0)
     if args.init:
-        warm_start(net, args.init)
+        warm_start(net, args.init, eval_kwargs.get("task_config"))
     opt = torch.optim.Adam(net.parameters(), lr=args.learning_rate)
     meta = {
         "view": args.view,

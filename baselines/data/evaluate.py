@@ -132,19 +132,16 @@ class SavedPolicy:
             )
         self._check_observation_options(task.config)
 
-    #: TaskConfig fields that shape the per-robot observation without always changing its length
-    OBSERVATION_OPTIONS = ("local_only", "near_goal_range", "cost_feature")
-
     def _check_observation_options(self, config: Any) -> None:
         """Refuse an env whose observation options differ from those the network was trained
         with (a near_goal_range of 0.5 instead of 1 gives the same length, other values)."""
-        from gcm_env.task import TaskConfig
+        from gcm_env.task import OBSERVATION_OPTIONS, TaskConfig
 
         trained = dict((self.meta.get("env_kwargs") or {}).get("task_config") or {})
         if self.view == "central" or not trained:
             return
         default = TaskConfig()
-        for key in self.OBSERVATION_OPTIONS:
+        for key in OBSERVATION_OPTIONS:
             want = trained.get(key, getattr(default, key))
             if want != getattr(config, key):
                 raise ValueError(
