@@ -54,6 +54,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -71,6 +72,7 @@ __all__ = [
     "Task",
     "TaskConfig",
     "is_violation",
+    "observation_options",
     "optional_own_features",
     "sample_start",
     "sample_starts",
@@ -427,13 +429,19 @@ class TaskConfig:
 OBSERVATION_OPTIONS = ("local_only", "near_goal_range", "cost_feature")
 
 
+def observation_options(config: TaskConfig | dict | None) -> dict[str, Any]:
+    """The :data:`OBSERVATION_OPTIONS` of ``config`` (a :class:`TaskConfig`, or a
+    ``task_config`` mapping as in a saved policy's env kwargs; missing keys take the defaults)."""
+    if not isinstance(config, TaskConfig):
+        given = dict(config or {})
+        config = TaskConfig(**{k: given[k] for k in OBSERVATION_OPTIONS if k in given})
+    return {k: getattr(config, k) for k in OBSERVATION_OPTIONS}
+
+
 def optional_own_features(config: TaskConfig | dict | None) -> tuple[tuple[str, int], ...]:
-    """The per-robot features after ``alpha`` that the observation options of ``config`` (a
-    :class:`TaskConfig`, or a ``task_config`` mapping as in a saved policy's env kwargs) put
-    there: ``(name, length)`` in layout order."""
-    given = config if isinstance(config, TaskConfig) else TaskConfig()
-    mapping = {} if isinstance(config, TaskConfig) else dict(config or {})
-    v = {key: mapping.get(key, getattr(given, key)) for key in OBSERVATION_OPTIONS}
+    """The per-robot features after ``alpha`` that the observation options of ``config`` (as
+    in :func:`observation_options`) put there: ``(name, length)`` in layout order."""
+    v = observation_options(config)
     return (
         *((("lambda2", 1),) if not v["local_only"] else ()),
         *((("near_goal", 3),) if v["near_goal_range"] > 0 else ()),
@@ -567,6 +575,14 @@ class Task:
             ("neighbours", NEIGHBOUR_SLOT * (n - 1)),
         )
         self.agent_obs_dim = sum(k for _, k in self.agent_obs_layout)
+        # columns of the optional features (-1: absent), read by the per-step kernels
+        start, col = {}, 0
+        for name, k in self.agent_obs_layout:
+            start[name], col = col, col + k
+        self._near_col = start.get("near_goal", -1)
+        self._cost_col = start.get("gcm_cost", -1)
+        # columns between lambda2 (or alpha) and the neighbour slots
+        self._slot_gap = 3 * (self._near_col >= 0) + int(self._cost_col >= 0)
 
     # ------------------------------------------------------------------ observations
 
@@ -662,14 +678,12 @@ class Task:
         n = self.n_robots
         out = np.empty((math.prod(b), n, self.agent_obs_dim), dtype=np.float32)
         cfg = self.config
-        with_lambda = not cfg.local_only
-        near = cfg.near_goal_range > 0
         _own_kernel(
             *self._own_inputs(s),
             out,
             0,
-            12 + self.n_rays + int(with_lambda) if near else -1,
-            1.0 / cfg.near_goal_range if near else 0.0,
+            self._near_col,
+            1.0 / cfg.near_goal_range if self._near_col >= 0 else 0.0,
         )
         _neighbour_kernel(
             s.offsets.reshape(-1, n, n, 3),
@@ -681,11 +695,11 @@ class Task:
             self.neighbour_range,
             out,
             11 + self.n_rays,
-            with_lambda,
-            3 * near + int(cfg.cost_feature),
+            not cfg.local_only,
+            self._slot_gap,
             s.cost.reshape(-1),
             1.0 / self.c_max,
-            12 + self.n_rays + int(with_lambda) + 3 * near if cfg.cost_feature else -1,
+            self._cost_col,
         )
         return out.reshape(b + (n, self.agent_obs_dim))
 

@@ -135,18 +135,17 @@ class SavedPolicy:
     def _check_observation_options(self, config: Any) -> None:
         """Refuse an env whose observation options differ from those the network was trained
         with (a near_goal_range of 0.5 instead of 1 gives the same length, other values)."""
-        from gcm_env.task import OBSERVATION_OPTIONS, TaskConfig
+        from gcm_env.task import observation_options
 
         trained = dict((self.meta.get("env_kwargs") or {}).get("task_config") or {})
         if self.view == "central" or not trained:
             return
-        default = TaskConfig()
-        for key in OBSERVATION_OPTIONS:
-            want = trained.get(key, getattr(default, key))
-            if want != getattr(config, key):
+        have = observation_options(config)
+        for key, want in observation_options(trained).items():
+            if want != have[key]:
                 raise ValueError(
                     f"{self.path}: trained with task_config {key}={want!r}, this env has "
-                    f"{getattr(config, key)!r}"
+                    f"{have[key]!r}"
                 )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
