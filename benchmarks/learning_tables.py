@@ -16,7 +16,10 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   ``task_config.near_goal_range``, the goal offset in metres), and ``graph-near+shield``;
 * ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
   with ``task_config.local_only``), and ``local+shield``: the same behind the shield (the shield
-  itself reads the true state, as it does for ``graph+shield``).
+  itself reads the true state, as it does for ``graph+shield``);
+* ``graph+brake``, ``graph-near+brake``, ``local+brake``: the same policies behind the shield's
+  ``"brake"`` check (the action for one step, then braking to a stop) instead of its default
+  ``"hold"`` (the action held for 8 steps).
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -55,21 +58,25 @@ ENV_ID = "gcm_env/RandomForest-v1"
 GRAPH = "models/graph_bc_randomforest_detour3"
 LOCAL = "models/graph_bc_randomforest_local_detour"
 NEAR = "models/graph_bc_randomforest_near"
-#: row name -> (policy spec, shielded)
-ROWS: dict[str, tuple[str, bool]] = {
+#: row name -> (policy spec, shield: False, or the :class:`~baselines.policies.shield.Shield`'s
+#: mode, "hold" or "brake")
+ROWS: dict[str, tuple[str, bool | str]] = {
     "expert": ("expert", False),
     "teacher": ("predictive-field", False),
     "deepsets": ("models/bc_mpc_per_robot_randomforest_ring_r16", False),
     "graph": (GRAPH, False),
-    "graph+shield": (GRAPH, True),
+    "graph+shield": (GRAPH, "hold"),
+    "graph+brake": (GRAPH, "brake"),
     "graph-near": (NEAR, False),
-    "graph-near+shield": (NEAR, True),
+    "graph-near+shield": (NEAR, "hold"),
+    "graph-near+brake": (NEAR, "brake"),
     "local": (LOCAL, False),
-    "local+shield": (LOCAL, True),
+    "local+shield": (LOCAL, "hold"),
+    "local+brake": (LOCAL, "brake"),
 }
 
 
-def parse_overrides(items: list[str]) -> dict[str, tuple[str, bool]]:
+def parse_overrides(items: list[str]) -> dict[str, tuple[str, bool | str]]:
     """The rows with ``--policy ROW=SPEC`` applied (the row keeps its shield setting)."""
     rows = dict(ROWS)
     for item in items:
@@ -145,7 +152,7 @@ def run_row(
     fallback: dict,
     cached: bool = False,
     env_id: str = ENV_ID,
-    rows: dict[str, tuple[str, bool]] | None = None,
+    rows: dict[str, tuple[str, bool | str]] | None = None,
 ) -> dict | None:
     """The evaluation document of one row and fleet size (from ``out`` if already there for the
     same seeds and policy; with ``cached``, None when it is not). ``n`` None: ``env_id``'s own
@@ -153,12 +160,13 @@ def run_row(
     from baselines.data.evaluate import evaluate
     from baselines.policies.controllers import CONTROLLERS
 
-    spec, shielded = (rows or ROWS)[name]
+    spec, shield = (rows or ROWS)[name]
     folder = out / (f"n{n}" if n is not None else env_id.split("/")[-1])
     path = folder / f"{name.replace('+', '_')}.json"
     if path.is_file():
         doc = json.loads(path.read_text())
-        if [r["seed"] for r in doc["episodes"]] == seeds and doc.get("spec") == spec:
+        same = doc.get("spec") == spec and _shield_of(doc) == shield
+        if same and [r["seed"] for r in doc["episodes"]] == seeds:
             return doc
     if cached:
         return None
@@ -167,10 +175,18 @@ def run_row(
         print(f"learning_tables: {spec} is missing, row {name!r} left out", file=sys.stderr)
         return None
     kwargs = env_kwargs_for(spec, n, fallback)
-    doc = evaluate(spec if named else str(_path(spec)), env_id, seeds, kwargs, shield=shielded)
-    doc["row"], doc["spec"] = name, spec
+    doc = evaluate(spec if named else str(_path(spec)), env_id, seeds, kwargs, shield=shield)
+    doc["row"], doc["spec"], doc["shield"] = name, spec, shield
     write_json(path, doc)
     return doc
+
+
+def _shield_of(doc: dict) -> bool | str:
+    """The shield a result was evaluated behind (documents written before the shield had modes
+    carry no ``"shield"``: theirs was ``"hold"`` where they have a ``shield_rate``)."""
+    if "shield" in doc:
+        return doc["shield"]
+    return "hold" if "shield_rate" in doc["summary"] else False
 
 
 def _pct(x: float) -> str:

@@ -75,6 +75,23 @@ def test_a_cached_result_of_another_policy_is_not_this_rows(tmp_path):
     assert "| graph (`runs/some_other_graph`) | 1 | 90 %" in (tmp_path / "table.md").read_text()
 
 
+def test_a_cached_result_behind_another_shield_is_not_this_rows(tmp_path):
+    """A result evaluated behind the "hold" shield never stands in for a "brake" row (a copied
+    or renamed file); documents older than the modes count as "hold" where shielded."""
+    seeds = [1]
+    (tmp_path / "n4").mkdir()
+    hold = _doc(seeds, 0.9, 0.02, 0.2, row="graph-near+shield")
+    (tmp_path / "n4" / "graph-near_brake.json").write_text(json.dumps(hold))
+    argv = ["--seeds", "1", "--sizes", "4", "--out", str(tmp_path), "--cached"]
+    lt.main([*argv, "--rows", "graph-near+brake"])
+    assert "| graph-near+brake (" not in (tmp_path / "table.md").read_text()
+    brake = {**hold, "shield": "brake"}
+    (tmp_path / "n4" / "graph-near_brake.json").write_text(json.dumps(brake))
+    lt.main([*argv, "--rows", "graph-near+brake"])
+    assert "| graph-near+brake (" in (tmp_path / "table.md").read_text()
+    assert lt._shield_of(hold) == "hold" and lt._shield_of(_doc(seeds, 0.5, 0.1)) is False
+
+
 @pytest.mark.parametrize("bad", ["graph", "nosuchrow=models/x", "graph="])
 def test_a_malformed_policy_override_names_itself(bad):
     with pytest.raises(SystemExit, match="--policy must be ROW=SPEC"):

@@ -120,3 +120,67 @@ def test_cli_shield_end_to_end(tmp_path, capsys):
     s = result["summary"]
     assert 0.0 <= s["shield_rate"] <= 1.0 and s["compute_s_median"] > 0
     assert s["success_rate"] == 1.0 and s["violation_rate"] == 0.0
+
+
+def test_brake_mode_keeps_braking_safe_and_acts_later_than_hold():
+    """The "brake" check accepts an action when braking after it stays safe: into the wall it
+    never hits it, braking from every state it reaches is safe (the induction behind its
+    guarantee), and it lets the command through for longer than the "hold" check."""
+    env = _wall_env()
+    brake = Shield(FullAhead(), mode="brake")
+    obs, _ = env.reset(seed=0)
+    brake.reset(env, 0)
+    zero = np.zeros((2, 4))
+    first_replaced, done, info = None, False, {}
+    while not done:
+        assert brake.filter.is_safe(zero)  # braking from here is a path found safe before
+        before = brake.interventions
+        obs, _, terminated, truncated, info = env.step(brake.act(obs))
+        if first_replaced is None and brake.interventions > before:
+            first_replaced = brake.steps
+        done = terminated or truncated
+    assert info["termination_cause"] == "" and first_replaced is not None
+    hold = Shield(FullAhead())
+    _, actions = _run(env, hold)
+    ahead = FullAhead()
+    ahead.reset(env)
+    hold_first = 1 + [not np.array_equal(a, ahead.act(None)) for a in actions].index(True)
+    assert hold_first < first_replaced
+    assert brake.name == "full-ahead + shield (brake)"
+
+
+def test_brake_mode_stops_every_violation_of_a_blind_policy():
+    """go-to-goal ignores the trees and the links; behind the "brake" check no episode breaks a
+    requirement on generated forests of 3 and 6 robots (a step budget, not a time)."""
+    for n in (3, 6):
+        kwargs = {"generator_kwargs": {"n_robots": n}, "max_episode_steps": 250}
+        plain = evaluate("go-to-goal", "gcm_env/RandomForest-v1", [11, 12], kwargs)
+        assert plain["summary"]["violation_rate"] == 1.0  # the control: it hits a tree
+        doc = evaluate("go-to-goal", "gcm_env/RandomForest-v1", [11, 12], kwargs, shield="brake")
+        assert doc["summary"]["violation_rate"] == 0.0, doc["summary"]
+        assert all(r["low_lambda2_steps"] == 0 for r in doc["episodes"])
+        assert doc["policy"] == "go-to-goal + shield (brake)"
+
+
+def test_shield_modes_are_checked():
+    import pytest
+
+    from baselines.policies.shield import shielded
+
+    inner = GoToGoal()
+    assert shielded(inner, False) is inner and shielded(inner, None) is inner
+    assert shielded(inner, True).filter.mode == "hold"
+    assert shielded(inner, "brake").filter.mode == "brake"
+    with pytest.raises(ValueError, match="'sideways'"):
+        shielded(inner, "sideways")
+    with pytest.raises(ValueError, match="mode must be one of"):
+        Shield(inner, mode="")
+
+
+def test_cli_shield_mode(tmp_path, capsys):
+    out = tmp_path / "e.json"
+    argv = ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0"]
+    assert main([*argv, "--shield-mode", "brake", "--json", str(out), "-q"]) == 0
+    assert "go-to-goal + shield (brake)" in capsys.readouterr().out
+    result = json.loads(out.read_text())
+    assert "shield_interventions" in result["episodes"][0]

@@ -1,15 +1,18 @@
 """``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.data.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
-  [--video OUT.mp4] [--shield] [-q]``. POLICY is ``expert``, a controller (``go-to-goal``,
-  ``gradient``, ``potential-field``, ``predictive-field``, ``predictive-detour``) or a policy
-  saved by ``train/`` (``models/NAME`` or its ``policy.pt``). ``--seeds`` takes ``A-B``
-  (inclusive), a comma list, or both (``1,5,10-19``). ``--env-kwarg`` values are read as YAML
-  (``start_noise=0.1``, ``scenario=my.yaml``, ``task_config={terminate_on_low_lambda2: true}``).
+  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [-q]``. POLICY is ``expert``, a
+  controller (``go-to-goal``, ``gradient``, ``potential-field``, ``predictive-field``,
+  ``predictive-detour``) or a policy saved by ``train/`` (``models/NAME`` or its
+  ``policy.pt``). ``--seeds`` takes ``A-B`` (inclusive), a comma list, or both
+  (``1,5,10-19``). ``--env-kwarg`` values are read as YAML (``start_noise=0.1``,
+  ``scenario=my.yaml``, ``task_config={terminate_on_low_lambda2: true}``).
 * Prints the summary; ``--json`` writes ``{"episodes": [...], "summary": {...}, ...}``
   atomically; ``--video`` renders the first seed's episode (needs moviepy, the ``dev`` extra).
   ``--shield`` wraps POLICY in the safety filter (:mod:`baselines.policies.shield`): each row
-  gains ``shield_interventions``, the summary ``shield_rate`` (replaced steps / all steps).
+  gains ``shield_interventions``, the summary ``shield_rate`` (replaced steps / all steps);
+  ``--shield-mode brake`` (implies ``--shield``) checks the action for one step and then
+  braking to a stop instead of the action held for 8 steps.
   Exit 0 on success, 2 on bad input.
 """
 
@@ -79,6 +82,13 @@ def add_evaluate_command(sub: Any) -> None:
         action="store_true",
         help="wrap POLICY in the safety filter; reports how often it replaced the action",
     )
+    p.add_argument(
+        "--shield-mode",
+        choices=("hold", "brake"),
+        default=None,
+        help="the shield's check (implies --shield): hold (the action held for 8 steps, the "
+        "default) or brake (the action for one step, then braking to a stop)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
 
@@ -99,10 +109,15 @@ def _progress(total: int, quiet: bool):
 
 
 def record_video(
-    policy_spec: Any, env_id: str, env_kwargs: dict, seed: int, out: str, shield: bool = False
+    policy_spec: Any,
+    env_id: str,
+    env_kwargs: dict,
+    seed: int,
+    out: str,
+    shield: bool | str = False,
 ) -> None:
-    """Render one episode of the policy (shielded if ``shield``) to ``out`` (mp4 through
-    moviepy), atomically."""
+    """Render one episode of the policy (shielded if ``shield``, as ``evaluate``'s) to ``out``
+    (mp4 through moviepy), atomically."""
     import gymnasium as gym
 
     from baselines.data.evaluate import make_policy
@@ -112,11 +127,9 @@ def record_video(
     except ImportError:
         raise ValueError("--video needs moviepy (pip install moviepy, in the dev extra)") from None
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
-    policy = make_policy(policy_spec)
-    if shield:
-        from baselines.policies.shield import Shield
+    from baselines.policies.shield import shielded
 
-        policy = Shield(policy)
+    policy = shielded(make_policy(policy_spec), shield)
     obs, _ = env.reset(seed=seed)
     policy.reset(env, seed)
     frames, done = [env.render()], False
@@ -145,10 +158,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         policy = ExpertPolicy(ExpertConfig().with_overrides(dict(args.expert)))
         policy.name = "expert " + " ".join(f"{k}={v}" for k, v in args.expert)
+    shield = args.shield_mode or args.shield
     update, close = _progress(len(args.seeds), args.quiet)
     try:
         result = evaluate(
-            policy, args.env, args.seeds, env_kwargs, on_episode=update, shield=args.shield
+            policy, args.env, args.seeds, env_kwargs, on_episode=update, shield=shield
         )
     finally:
         close()
@@ -165,5 +179,5 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(json_safe(result), indent=1) + "\n")
     if args.video is not None:
-        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video, args.shield)
+        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video, shield)
     return 0

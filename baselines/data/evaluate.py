@@ -268,7 +268,10 @@ def _policy_name(spec: str | Policy, policy: Policy) -> str:
     from baselines.policies.shield import Shield
 
     if isinstance(spec, str):
-        return spec + (" + shield" if isinstance(policy, Shield) else "")
+        if not isinstance(policy, Shield):
+            return spec
+        mode = policy.filter.mode
+        return spec + " + shield" + ("" if mode == "hold" else f" ({mode})")
     return getattr(policy, "name", type(policy).__name__)
 
 
@@ -279,10 +282,11 @@ def evaluate(
     env_kwargs: Mapping[str, Any] | None = None,
     *,
     on_episode: Callable[[dict[str, Any]], None] | None = None,
-    shield: bool = False,
+    shield: bool | str = False,
 ) -> dict[str, Any]:
     """Run ``policy`` for one episode per seed on ``gymnasium.make(env_id, **env_kwargs)``
-    (behind the :class:`~baselines.policies.shield.Shield` when ``shield``).
+    (behind the :class:`~baselines.policies.shield.Shield` when ``shield``: ``True`` or
+    ``"hold"``, or ``"brake"`` for its braking check).
 
     Returns:
         ``{"policy", "env_id", "env_kwargs", "episodes": [row, ...], "summary": {...}}`` with
@@ -291,11 +295,9 @@ def evaluate(
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("no seeds to evaluate")
-    pol = make_policy(policy)
-    if shield:
-        from baselines.policies.shield import Shield
+    from baselines.policies.shield import shielded
 
-        pol = Shield(pol)
+    pol = shielded(make_policy(policy), shield)
     try:
         env = gym.make(env_id, **dict(env_kwargs or {}))
     except (gym.error.Error, TypeError) as e:

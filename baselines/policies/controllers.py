@@ -55,6 +55,7 @@ forward speed and a heading-correcting yaw rate for planar differential drive (2
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -256,21 +257,40 @@ class SafetyFilter:
     """The sampling-based safety filter of :class:`PredictiveField` and of
     :class:`baselines.policies.shield.Shield`: one piece, so both act alike.
 
-    :meth:`filter` predicts the fleet ``horizon`` steps ahead under a command held constant;
-    when some predicted configuration breaks a hard requirement or has ``lambda2 <
-    lambda2_min``, it predicts ``candidates`` alternatives as well (the command halved, zero,
-    and Gaussian perturbations of its steering components, drawn from a generator seeded at
-    :meth:`reset`) and returns the one whose first bad step is latest, then whose fleet ends
-    nearest the goal.
+    :meth:`filter` predicts the fleet under a command; when some predicted configuration breaks
+    a hard requirement or has ``lambda2 < lambda2_min``, it predicts ``candidates``
+    alternatives as well (the command halved, zero, and Gaussian perturbations of its steering
+    components, drawn from a generator seeded at :meth:`reset`) and returns one of them.
+
+    Two checks (``mode``):
+
+    * ``"hold"`` (the teachers'): the command held constant for ``horizon`` steps; an unsafe
+      command is replaced by the alternative whose first bad step is latest, then whose fleet
+      ends nearest the goal.
+    * ``"brake"`` (a backup check, as in predictive safety filters: Wabersich and Zeilinger,
+      Automatica 2021): the command for one step, then the zero command until every robot has
+      stopped (``ceil(v_max / (a_max dt)) + 1`` steps under the acceleration bound); an unsafe
+      command is replaced by the safe alternative nearest to it. Braking from a state this
+      check accepted is the rest of a path it found safe, and a stopped fleet in a static
+      world stays as it is, so from a valid start at rest no episode can break a requirement
+      while the prediction is exact (``kinematic3d``); ``horizon`` is not used.
 
     Args:
-        horizon: prediction steps (of the env's ``dt``).
+        horizon: prediction steps (of the env's ``dt``) of ``"hold"``.
         candidates: random alternatives predicted when the command is unsafe.
         sigma: standard deviation of their perturbation, in action units.
+        mode: ``"hold"`` or ``"brake"``.
     """
 
-    def __init__(self, horizon: int = 8, candidates: int = 64, sigma: float = 0.8) -> None:
+    MODES = ("hold", "brake")
+
+    def __init__(
+        self, horizon: int = 8, candidates: int = 64, sigma: float = 0.8, mode: str = "hold"
+    ) -> None:
+        if mode not in self.MODES:
+            raise ValueError(f"safety filter mode must be one of {self.MODES}, got {mode!r}")
         self.horizon, self.candidates, self.sigma = int(horizon), int(candidates), float(sigma)
+        self.mode = mode
 
     def reset(self, sim: Any, model: GCMModel, seed: int | None = None) -> None:
         """Attach to the env's simulation (just reset) and the GCM model of its scenario."""
@@ -279,11 +299,18 @@ class SafetyFilter:
         self._rng = np.random.default_rng(0 if seed is None else seed)
         # the command components that steer (kinematic3d and holonomic: not the yaw rate)
         self._steer = slice(0, 3) if sim.dynamics.action_dim == 4 else slice(0, 2)
+        if self.mode == "hold":
+            self._steps, self._hold = self.horizon, None
+        else:  # one step of the command, then braking from at most v_max to a stop (one
+            # step more for the rounding of the velocity's decrements)
+            dyn = sim.dynamics
+            self._steps = 2 + math.ceil(float(dyn.v_max) / (float(dyn.a_max) * float(dyn.dt)))
+            self._hold = 1
 
     def is_safe(self, command: np.ndarray) -> bool:
-        """Whether the fleet stays valid for ``horizon`` steps under ``command`` (N, A)."""
+        """Whether the fleet stays valid over the check of ``mode`` under ``command`` (N, A)."""
         first, _ = self.predict(np.asarray(command, dtype=np.float64)[None])
-        return bool(first[0] > self.horizon)
+        return bool(first[0] > self._steps)
 
     def filter(self, command: np.ndarray) -> tuple[np.ndarray, bool]:
         """``(command, False)`` when ``command`` (N, A), float64, is predicted safe, else
@@ -304,16 +331,16 @@ class SafetyFilter:
         return options[best], True
 
     def predict(self, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """For K constant commands (K, N, A): the first predicted step that breaks a hard
-        requirement or has ``lambda2 < lambda2_min`` (``horizon + 1``: none), and the distance
-        of the fleet's final centroid to the goal's, each (K,)."""
+        """For K commands (K, N, A) under the check of ``mode``: the first predicted step that
+        breaks a hard requirement or has ``lambda2 < lambda2_min`` (past the last step: none),
+        and the distance of the fleet's final centroid to the goal's, each (K,)."""
         model = self._model
-        path = _predict_configs(self._sim, commands, self.horizon)  # (K, H, N, 4)
+        path = _predict_configs(self._sim, commands, self._steps, self._hold)  # (K, H, N, 4)
         lam, _, _ = model.evaluate_state(path)
         obstacle, robot, outside = model.violations(path)
         bad = obstacle.any(-1) | robot.any(-1) | outside.any(-1)
         bad |= lam < model.params.lambda2_min
-        first = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, self.horizon + 1)
+        first = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, self._steps + 1)
         centre = path[:, -1, :, :3].mean(axis=1)
         return first, np.linalg.norm(centre - self._goal_centre, axis=-1)
 
@@ -358,8 +385,11 @@ class PredictiveDetour(PredictiveField):
     name: str = "predictive-detour"
 
 
-def _predict_configs(sim: Any, commands: np.ndarray, horizon: int) -> np.ndarray:
-    """Configurations (K, H, N, 4) of the fleet under K constant commands (K, N, A).
+def _predict_configs(
+    sim: Any, commands: np.ndarray, horizon: int, hold: int | None = None
+) -> np.ndarray:
+    """Configurations (K, H, N, 4) of the fleet under K commands (K, N, A), each held for
+    ``hold`` steps (``None``: all ``horizon``) and then zero (braking).
 
     Every drive tracks its velocity set point under an acceleration bound, from the fleet's
     current velocity, as ``kinematic3d``'s integrator does (exactly, for ``kinematic3d``). The
@@ -370,6 +400,7 @@ def _predict_configs(sim: Any, commands: np.ndarray, horizon: int) -> np.ndarray
 
     dyn = sim.dynamics
     k, n, a_dim = commands.shape
+    hold = horizon if hold is None else int(hold)
     q = np.repeat(sim.state.q[None], k, axis=0).reshape(-1, 4)
     v = np.repeat(np.asarray(dyn.velocity, dtype=np.float64)[None], k, axis=0).reshape(-1, 3)
     w = np.repeat(np.asarray(dyn.yaw_rate, dtype=np.float64)[None], k, axis=0).reshape(-1)
@@ -377,6 +408,8 @@ def _predict_configs(sim: Any, commands: np.ndarray, horizon: int) -> np.ndarray
     out = np.empty((k, horizon, n, 4))
     if a_dim == 4:  # kinematic3d: its own step
         for t in range(horizon):
+            if t == hold:
+                c = np.zeros_like(c)
             _integrate_kernel(q, v, w, c, *dyn._kernel_args)
             out[:, t] = q.reshape(k, n, 4)
         return out
@@ -384,6 +417,8 @@ def _predict_configs(sim: Any, commands: np.ndarray, horizon: int) -> np.ndarray
     limits = (dt, float(dyn.v_max), dyn.a_max * dt, float(dyn.yaw_rate_max), dyn.yaw_acc_max * dt)
     a = np.zeros((len(c), 4))
     for t in range(horizon):
+        if t == hold:
+            c = np.zeros_like(c)
         if a_dim == 3:  # holonomic: (vx, vy, yaw rate)
             a[:, 0], a[:, 1], a[:, 3] = c[:, 0], c[:, 1], c[:, 2]
         else:  # diff drive: (forward speed, yaw rate)

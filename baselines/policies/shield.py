@@ -23,7 +23,7 @@ import numpy as np
 from baselines.policies.controllers import SafetyFilter
 from gcm_env.connectivity import GCMModel
 
-__all__ = ["Shield"]
+__all__ = ["Shield", "shielded"]
 
 
 class Shield:
@@ -31,7 +31,9 @@ class Shield:
 
     Args:
         policy: any object with ``reset(env, seed)`` and ``act(obs) -> action``.
-        horizon, candidates, sigma: the :class:`SafetyFilter`'s settings.
+        horizon, candidates, sigma, mode: the :class:`SafetyFilter`'s settings (``mode``:
+            ``"hold"``, the command held for ``horizon`` steps, or ``"brake"``, the command for
+            one step and then braking to a stop, the less intrusive check).
 
     Attributes:
         interventions: steps of the current episode whose action the filter replaced.
@@ -39,12 +41,18 @@ class Shield:
     """
 
     def __init__(
-        self, policy: Any, *, horizon: int = 8, candidates: int = 64, sigma: float = 0.8
+        self,
+        policy: Any,
+        *,
+        horizon: int = 8,
+        candidates: int = 64,
+        sigma: float = 0.8,
+        mode: str = "hold",
     ) -> None:
         self.policy = policy
-        self.filter = SafetyFilter(horizon, candidates, sigma)
+        self.filter = SafetyFilter(horizon, candidates, sigma, mode)
         inner = getattr(policy, "name", type(policy).__name__)
-        self.name = f"{inner} + shield"
+        self.name = f"{inner} + shield" + ("" if mode == "hold" else f" ({mode})")
         self.interventions = 0
         self.steps = 0
 
@@ -68,3 +76,14 @@ class Shield:
             return action
         self.interventions += 1
         return chosen.astype(np.float32).reshape(-1)
+
+
+def shielded(policy: Any, shield: bool | str | None) -> Any:
+    """``policy`` as it is (``shield`` False or None) or behind a :class:`Shield`: ``True`` is
+    the ``"hold"`` check, a string names the mode (``"hold"`` or ``"brake"``)."""
+    if shield is None or shield is False:
+        return policy
+    mode = "hold" if shield is True else shield
+    if mode not in SafetyFilter.MODES:
+        raise ValueError(f"shield must be a bool or one of {SafetyFilter.MODES}, got {shield!r}")
+    return Shield(policy, mode=mode)
