@@ -239,3 +239,46 @@ def test_graph_policy_on_mixed_fleets(tmp_path):
     assert row[0]["steps"] == 3
     with pytest.raises(ValueError, match="--fleet-sizes"):
         teacher_dataset(Args(**{**vars(args("c")), "fleet_sizes": "3,one"}), "x", {})
+
+
+def test_dagger_unsafe_copies_weigh_the_states_where_the_clone_would_fail(tmp_path):
+    """--dagger-unsafe-copies K: a clone flying full ahead into a wall; every state where its
+    action fails the brake check is kept K + 1 times, the others once, with the same labels."""
+    import torch
+
+    sys.path.insert(0, str(ROOT))
+    from gcm_env.scenario import scenario_from_dict
+    from train.bc import Args, dagger_data, train_one
+
+    wall = {
+        "name": "wall",
+        "bounds": {"min": [0, 0, 0], "max": [12, 7, 3]},
+        "obstacles": [{"type": "box", "center": [4, 3, 1.5], "size": [1, 5, 3]}],
+        "fleet": {
+            "start": [[1, 2, 1.5, 0], [1, 4, 1.5, 0]],
+            "goal": [[10, 2, 1.5, 0], [10, 4, 1.5, 0]],
+        },
+    }
+
+    class FullAhead(torch.nn.Module):
+        def forward(self, x):  # central view: (1, obs_dim) -> (1, 2 robots x 4)
+            a = torch.zeros(x.shape[0], 8)
+            a[:, 0] = a[:, 4] = 1.0
+            return a
+
+    kwargs = {"scenario": scenario_from_dict(wall)}
+    clone, teacher = FullAhead(), "potential-field"
+    runs = [
+        dagger_data(clone, "central", "gcm_env/GCM-v1", kwargs, {}, [7], False, teacher, 60, k)
+        for k in (0, 3)
+    ]
+    (plain, stats0, _), (weighted, stats3, _) = runs
+    x0, y0 = plain[2]
+    x3, y3 = weighted[2]
+    unsafe = stats3["clone_unsafe_states"]
+    assert "clone_unsafe_states" not in stats0 and stats0["clone_steps"] == stats3["clone_steps"]
+    assert 0 < unsafe < stats3["clone_steps"]  # safe at first, unsafe near the wall
+    assert len(x3) == len(x0) + 3 * unsafe and len(y3) == len(x3)
+    assert {tuple(r) for r in y3.numpy().round(6)} == {tuple(r) for r in y0.numpy().round(6)}
+    with pytest.raises(ValueError, match="--dagger-unsafe-copies must be >= 0"):
+        train_one(Args(dagger_unsafe_copies=-1, out=str(tmp_path / "bad")))

@@ -146,6 +146,10 @@ class Args:
     """epochs of each DAgger refit"""
     dagger_replan: bool = False
     """DAgger's expert replans from a state past its replan error (else it steers back)"""
+    dagger_unsafe_copies: int = 0
+    """DAgger keeps this many extra copies of each state where the clone's own action fails the
+    shield's brake check (it would leave the fleet unable to brake safely): more weight on the
+    states where its imitation errors become violations; 0: every state once"""
     teacher: str = "expert"
     """who labels the DAgger states: expert (the dataset's planner expert) or a controller of
     baselines.policies.controllers (e.g. potential-field, a privileged reactive teacher)"""
@@ -282,6 +286,7 @@ def dagger_data(
     replan: bool = False,
     teacher: str = "expert",
     max_steps: int = 0,
+    unsafe_copies: int = 0,
 ) -> tuple:
     """DAgger's new data: the states the clone visits, labelled with the teacher's actions.
 
@@ -289,7 +294,9 @@ def dagger_data(
     teacher (:func:`make_teacher`, reset on each episode like the demonstrations) labels every
     state, the expert with ``act(obs, replan)``. ``env_kwargs`` may be a list (see
     :func:`episode_settings`): episode ``e`` runs with entry ``e % len``, so one call mixes
-    fleet sizes and maps; ``max_steps > 0`` caps each episode. Returns ``(groups, stats,
+    fleet sizes and maps; ``max_steps > 0`` caps each episode; ``unsafe_copies > 0`` adds that
+    many copies of each state where the clone's action fails the brake check of
+    :class:`~baselines.policies.controllers.SafetyFilter`. Returns ``(groups, stats,
     episodes)``: ``groups[N] = (x, y)``, float32 tensors in the view's layout for the fleets of
     N robots (central (T, obs_dim); per_robot (T * N, D); graph (T, N, D)), the success and
     step count, and ``{"lengths": each episode's steps, "n_robots": each episode's N}``.
@@ -298,13 +305,16 @@ def dagger_data(
     import torch
 
     import gcm_env  # noqa: F401 - registers the ids
+    from baselines.policies.controllers import SafetyFilter
+    from gcm_env.connectivity import GCMModel
 
     labeller = make_teacher(teacher, expert)
+    check = SafetyFilter(mode="brake") if net is not None and unsafe_copies > 0 else None
     settings = env_kwargs if isinstance(env_kwargs, list) else [env_kwargs]
     cap = {"max_episode_steps": int(max_steps)} if max_steps > 0 else {}
     envs = [gym.make(env_id, **{**kw, **cap}) for kw in settings]
     rows: dict[int, tuple[list, list]] = {}
-    wins, lengths, sizes = [], [], []
+    wins, lengths, sizes, unsafe = [], [], [], 0
     if net is not None:
         net.eval()
     for e, seed in enumerate(seeds):
@@ -313,6 +323,8 @@ def dagger_data(
         labeller.reset(env, int(seed))
         sim = env.unwrapped.sim
         n = sim.n_robots
+        if check is not None:
+            check.reset(sim, GCMModel.from_scenario(sim.scenario), int(seed))
         xs, ys = rows.setdefault(n, ([], []))
         done, info, t = False, {}, 0
         while not done:
@@ -325,8 +337,15 @@ def dagger_data(
                 with torch.no_grad():
                     xt = torch.from_numpy(x)
                     a = (net(xt[None])[0] if view == "central" else net(xt)).numpy()
-            xs.append(x if view != "per_robot" else x.reshape(n, -1))
-            ys.append(label if view == "central" else np.asarray(label).reshape(n, -1))
+            copies = 1
+            if check is not None:
+                command = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0).reshape(n, -1)
+                if not check.is_safe(command):
+                    copies += unsafe_copies
+                    unsafe += 1
+            for _ in range(copies):
+                xs.append(x if view != "per_robot" else x.reshape(n, -1))
+                ys.append(label if view == "central" else np.asarray(label).reshape(n, -1))
             obs, _, terminated, truncated, info = env.step(np.asarray(a).reshape(-1))
             done = terminated or truncated
             t += 1
@@ -345,6 +364,8 @@ def dagger_data(
     }
     who = "clone" if net is not None else "teacher"
     stats = {f"{who}_success": sum(wins) / len(seeds), f"{who}_steps": sum(lengths)}
+    if check is not None:
+        stats["clone_unsafe_states"] = unsafe
     if len(set(sizes)) > 1:  # and per fleet size
         for n in sorted(set(sizes)):
             won = [w for w, m in zip(wins, sizes, strict=True) if m == n]
@@ -476,6 +497,9 @@ def make_net(args: Args, obs_dim: int, act_dim: int, n_robots: int):
 def train_one(args: Args) -> dict:
     """One BC run; returns the summary it writes to ``eval.json``."""
     import torch
+
+    if args.dagger_unsafe_copies < 0:
+        raise ValueError(f"--dagger-unsafe-copies must be >= 0, got {args.dagger_unsafe_copies}")
     from torch.utils.tensorboard import SummaryWriter
 
     torch.set_num_threads(args.threads)
@@ -603,6 +627,7 @@ def train_one(args: Args) -> dict:
             args.dagger_replan,
             args.teacher,
             args.dagger_max_steps,
+            args.dagger_unsafe_copies,
         )
         for n, (x_new, y_new) in new.items():
             x, y = train.get(n, (x_new[:0], y_new[:0]))
