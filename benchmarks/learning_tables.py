@@ -14,6 +14,8 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   ``graph+shield``: the same behind :class:`baselines.policies.shield.Shield`;
 * ``graph-near``: ``models/graph_bc_randomforest_near`` (the graph policy continued with
   ``task_config.near_goal_range``, the goal offset in metres), and ``graph-near+shield``;
+* ``graph-near2``: ``models/graph_bc_randomforest_near2`` (``graph-near`` after 12 more DAgger
+  rounds), and ``graph-near2+brake``;
 * ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
   with ``task_config.local_only``), and ``local+shield``: the same behind the shield (the shield
   itself reads the true state, as it does for ``graph+shield``);
@@ -58,6 +60,7 @@ ENV_ID = "gcm_env/RandomForest-v1"
 GRAPH = "models/graph_bc_randomforest_detour3"
 LOCAL = "models/graph_bc_randomforest_local_detour"
 NEAR = "models/graph_bc_randomforest_near"
+NEAR2 = "models/graph_bc_randomforest_near2"
 #: row name -> (policy spec, shield: False, or the :class:`~baselines.policies.shield.Shield`'s
 #: mode, "hold" or "brake")
 ROWS: dict[str, tuple[str, bool | str]] = {
@@ -70,6 +73,8 @@ ROWS: dict[str, tuple[str, bool | str]] = {
     "graph-near": (NEAR, False),
     "graph-near+shield": (NEAR, "hold"),
     "graph-near+brake": (NEAR, "brake"),
+    "graph-near2": (NEAR2, False),
+    "graph-near2+brake": (NEAR2, "brake"),
     "local": (LOCAL, False),
     "local+shield": (LOCAL, "hold"),
     "local+brake": (LOCAL, "brake"),
