@@ -389,7 +389,9 @@ def _predict_configs(
     sim: Any, commands: np.ndarray, horizon: int, hold: int | None = None
 ) -> np.ndarray:
     """Configurations (K, H, N, 4) of the fleet under K commands (K, N, A), each held for
-    ``hold`` steps (``None``: all ``horizon``) and then zero (braking).
+    ``hold`` steps (``None``: all ``horizon``) and then zero (braking). Once braking has
+    stopped every robot, the later configurations would all equal the last: the path ends
+    there (H < ``horizon``), which leaves every check on it unchanged.
 
     Every drive tracks its velocity set point under an acceleration bound, from the fleet's
     current velocity, as ``kinematic3d``'s integrator does (exactly, for ``kinematic3d``). The
@@ -412,6 +414,8 @@ def _predict_configs(
                 c = np.zeros_like(c)
             _integrate_kernel(q, v, w, c, *dyn._kernel_args)
             out[:, t] = q.reshape(k, n, 4)
+            if t >= hold and not v.any():  # all stopped (exactly: the last decrement is -v)
+                return out[:, : t + 1]
         return out
     dt = float(dyn.dt)
     limits = (dt, float(dyn.v_max), dyn.a_max * dt, float(dyn.yaw_rate_max), dyn.yaw_acc_max * dt)
@@ -429,6 +433,8 @@ def _predict_configs(
             )
         _integrate_kernel(q, v, w, a, *limits)
         out[:, t] = q.reshape(k, n, 4)
+        if t >= hold and not v.any():
+            return out[:, : t + 1]
     return out
 
 
