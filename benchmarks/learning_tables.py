@@ -16,6 +16,8 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   ``task_config.near_goal_range``, the goal offset in metres), and ``graph-near+shield``;
 * ``graph-near2``: ``models/graph_bc_randomforest_near2`` (``graph-near`` after 12 more DAgger
   rounds), and ``graph-near2+brake``;
+* ``graph-unsafe4``: ``models/graph_bc_randomforest_unsafe4`` (the same 12 rounds with
+  ``--dagger-unsafe-copies 4``), and ``graph-unsafe4+brake``;
 * ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
   with ``task_config.local_only``), and ``local+shield``: the same behind the shield (the shield
   itself reads the true state, as it does for ``graph+shield``);
@@ -61,6 +63,7 @@ GRAPH = "models/graph_bc_randomforest_detour3"
 LOCAL = "models/graph_bc_randomforest_local_detour"
 NEAR = "models/graph_bc_randomforest_near"
 NEAR2 = "models/graph_bc_randomforest_near2"
+UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
 #: row name -> (policy spec, shield: False, or the :class:`~baselines.policies.shield.Shield`'s
 #: mode, "hold" or "brake")
 ROWS: dict[str, tuple[str, bool | str]] = {
@@ -75,6 +78,8 @@ ROWS: dict[str, tuple[str, bool | str]] = {
     "graph-near+brake": (NEAR, "brake"),
     "graph-near2": (NEAR2, False),
     "graph-near2+brake": (NEAR2, "brake"),
+    "graph-unsafe4": (UNSAFE4, False),
+    "graph-unsafe4+brake": (UNSAFE4, "brake"),
     "local": (LOCAL, False),
     "local+shield": (LOCAL, "hold"),
     "local+brake": (LOCAL, "brake"),
