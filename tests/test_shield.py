@@ -1,4 +1,5 @@
-"""The safety shield: pass-through, replacement, intervention count, `gcm evaluate --shield`."""
+"""The safety shield: pass-through, replacement, intervention count, `gcm evaluate --shield`,
+the two checks."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from baselines.policies.controllers import GoToGoal
 from baselines.policies.shield import Shield
 from gcm_env.scenario import scenario_from_dict
 
-#: Two robots 2 m apart fly along +x into a wall-like box (x 3.5 to 4.5, the full height).
+#: Two robots 2 m apart fly along +x into a wall-like box (x 3.5 to 4.5, the full height); also
+#: the scenario of tests/test_train_bc.py's unsafe-copies test.
 WALL = {
     "name": "wall",
     "bounds": {"min": [0, 0, 0], "max": [12, 7, 3]},

@@ -248,17 +248,8 @@ def test_dagger_unsafe_copies_weigh_the_states_where_the_clone_would_fail(tmp_pa
 
     sys.path.insert(0, str(ROOT))
     from gcm_env.scenario import scenario_from_dict
+    from tests.test_shield import WALL
     from train.bc import Args, dagger_data, train_one
-
-    wall = {
-        "name": "wall",
-        "bounds": {"min": [0, 0, 0], "max": [12, 7, 3]},
-        "obstacles": [{"type": "box", "center": [4, 3, 1.5], "size": [1, 5, 3]}],
-        "fleet": {
-            "start": [[1, 2, 1.5, 0], [1, 4, 1.5, 0]],
-            "goal": [[10, 2, 1.5, 0], [10, 4, 1.5, 0]],
-        },
-    }
 
     class FullAhead(torch.nn.Module):
         def forward(self, x):  # central view: (1, obs_dim) -> (1, 2 robots x 4)
@@ -266,7 +257,7 @@ def test_dagger_unsafe_copies_weigh_the_states_where_the_clone_would_fail(tmp_pa
             a[:, 0] = a[:, 4] = 1.0
             return a
 
-    kwargs = {"scenario": scenario_from_dict(wall)}
+    kwargs = {"scenario": scenario_from_dict(WALL)}
     clone, teacher = FullAhead(), "potential-field"
     runs = [
         dagger_data(clone, "central", "gcm_env/GCM-v1", kwargs, {}, [7], False, teacher, 60, k)

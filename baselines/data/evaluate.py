@@ -268,10 +268,7 @@ def _policy_name(spec: str | Policy, policy: Policy) -> str:
     from baselines.policies.shield import Shield
 
     if isinstance(spec, str):
-        if not isinstance(policy, Shield):
-            return spec
-        mode = policy.filter.mode
-        return spec + " + shield" + ("" if mode == "hold" else f" ({mode})")
+        return spec + (policy.suffix if isinstance(policy, Shield) else "")
     return getattr(policy, "name", type(policy).__name__)
 
 

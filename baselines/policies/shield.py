@@ -5,10 +5,13 @@ expert, a controller, a learned network): each step it predicts the fleet under 
 action with the bounded-acceleration model of the env's dynamics (the
 :class:`~baselines.policies.controllers.SafetyFilter` that :class:`PredictiveField` uses) and
 keeps the action unless the prediction breaks a hard requirement (obstacle, robot, bounds) or
-falls below ``lambda2_min``; then it takes the filter's choice. It counts the steps it replaced
-(``interventions``), so a bad policy cannot hide behind it: ``gcm evaluate`` reports the count
-per episode and the rate over all steps (the standard safe-learning pattern, a learned policy
-plus a filter; Alshiekh et al., "Safe Reinforcement Learning via Shielding", AAAI 2018).
+falls below ``lambda2_min``; then it takes the filter's choice. The prediction is the action
+held for 8 steps (``mode="hold"``, the default) or the action for one step and then braking to
+a stop (``mode="brake"``: safe by induction, and it replaces far fewer actions). It counts the
+steps it replaced (``interventions``), so a bad policy cannot hide behind it: ``gcm evaluate``
+reports the count per episode and the rate over all steps (the standard safe-learning pattern,
+a learned policy plus a filter; Alshiekh et al., "Safe Reinforcement Learning via Shielding",
+AAAI 2018).
 
 The shield reads the fleet's true state from ``env.unwrapped.sim`` (privileged, like the
 controllers); its randomness (the filter's candidates) comes from the episode's seed.
@@ -52,7 +55,9 @@ class Shield:
         self.policy = policy
         self.filter = SafetyFilter(horizon, candidates, sigma, mode)
         inner = getattr(policy, "name", type(policy).__name__)
-        self.name = f"{inner} + shield" + ("" if mode == "hold" else f" ({mode})")
+        #: what the shield adds to a policy's name in results
+        self.suffix = " + shield" + ("" if mode == "hold" else f" ({mode})")
+        self.name = inner + self.suffix
         self.interventions = 0
         self.steps = 0
 
