@@ -339,8 +339,7 @@ def dagger_data(
                     a = (net(xt[None])[0] if view == "central" else net(xt)).numpy()
             copies = 1
             if check is not None:
-                command = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0).reshape(n, -1)
-                if not check.is_safe(command):
+                if not check.is_safe(check.command(a)):
                     copies += unsafe_copies
                     unsafe += 1
             for _ in range(copies):
@@ -497,10 +496,10 @@ def make_net(args: Args, obs_dim: int, act_dim: int, n_robots: int):
 def train_one(args: Args) -> dict:
     """One BC run; returns the summary it writes to ``eval.json``."""
     import torch
+    from torch.utils.tensorboard import SummaryWriter
 
     if args.dagger_unsafe_copies < 0:
         raise ValueError(f"--dagger-unsafe-copies must be >= 0, got {args.dagger_unsafe_copies}")
-    from torch.utils.tensorboard import SummaryWriter
 
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)

@@ -307,6 +307,12 @@ class SafetyFilter:
             self._steps = 2 + math.ceil(float(dyn.v_max) / (float(dyn.a_max) * float(dyn.dt)))
             self._hold = 1
 
+    def command(self, action: np.ndarray) -> np.ndarray:
+        """A fleet action as the env applies it (clipped to the action box), as the (N, A)
+        float64 command that :meth:`is_safe` and :meth:`filter` take."""
+        clipped = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        return clipped.reshape(self._sim.n_robots, -1)
+
     def is_safe(self, command: np.ndarray) -> bool:
         """Whether the fleet stays valid over the check of ``mode`` under ``command`` (N, A)."""
         first, _ = self.predict(np.asarray(command, dtype=np.float64)[None])

@@ -64,7 +64,7 @@ class Shield:
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Reset the policy, then attach the filter to the env just reset."""
         self.policy.reset(env, seed)
-        self._sim = sim = env.unwrapped.sim
+        sim = env.unwrapped.sim
         self.filter.reset(sim, GCMModel.from_scenario(sim.scenario), seed)
         self.interventions = 0
         self.steps = 0
@@ -73,10 +73,7 @@ class Shield:
         """The policy's action, unchanged where predicted safe, else the filter's choice."""
         action = self.policy.act(obs)
         self.steps += 1
-        # the prediction sees what the env applies: the action clipped to the action box
-        command = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        command = command.reshape(self._sim.n_robots, -1)
-        chosen, replaced = self.filter.filter(command)
+        chosen, replaced = self.filter.filter(self.filter.command(action))
         if not replaced:
             return action
         self.interventions += 1
