@@ -273,3 +273,46 @@ def test_dagger_unsafe_copies_weigh_the_states_where_the_clone_would_fail(tmp_pa
     assert {tuple(r) for r in y3.numpy().round(6)} == {tuple(r) for r in y0.numpy().round(6)}
     with pytest.raises(ValueError, match="--dagger-unsafe-copies must be >= 0"):
         train_one(Args(dagger_unsafe_copies=-1, out=str(tmp_path / "bad")))
+
+
+def test_a_teacher_per_fleet_size(tmp_path):
+    """--teacher-by-size 3:expert: the fleets of 3 robots are driven and labelled by the
+    planner expert (with --expert-kwargs over its settings), the others by --teacher; the
+    labels of each size are exactly its teacher's actions."""
+    sys.path.insert(0, str(ROOT))
+    from baselines.policies.expert import ExpertConfig, ExpertPolicy
+    from train.bc import Args, expert_settings, teacher_dataset, teachers_by_size
+
+    env_id, steps = "gcm_env/RandomForest-v1", 4
+    args = Args(
+        dataset="", teacher="potential-field", teacher_episodes=2, view="graph",
+        teacher_by_size="3:expert", expert_kwargs="{clock: progress, max_plans: 2}",
+        eval_env=env_id, fleet_sizes="3,5", densities="0.02", dagger_max_steps=steps,
+    )  # fmt: skip
+    data = teacher_dataset(args, env_id, {})
+    assert data["expert"] == {"clock": "progress", "max_plans": 2}
+    assert sorted(data["groups"]) == [3, 5]
+    from train.common import training_seed
+
+    for e, (n, teacher) in enumerate([(3, "expert"), (5, "potential-field")]):
+        kw = {"generator_kwargs": {"n_robots": n, "density": 0.02}, "max_episode_steps": steps}
+        env = gym.make(env_id, **kw)
+        seed = training_seed(args.seed, e)
+        obs, _ = env.reset(seed=seed)
+        if teacher == "expert":
+            labeller = ExpertPolicy(ExpertConfig().with_overrides(data["expert"]))
+        else:
+            labeller = PotentialField()
+        labeller.reset(env, seed)
+        first = labeller.act(obs)
+        np.testing.assert_allclose(data["groups"][n]["act"][0].reshape(-1), first, atol=1e-6)
+        assert not np.allclose(first, 0)
+        env.close()
+    assert teachers_by_size("a", " 3:expert , 10:b") == {None: "a", 3: "expert", 10: "b"}
+    for bad in ("3", "x:expert", "1:expert", "3:"):
+        with pytest.raises(ValueError, match="--teacher-by-size"):
+            teachers_by_size("a", bad)
+    with pytest.raises(ValueError, match="max_plan"):
+        expert_settings({}, "{max_plan: 2}")
+    with pytest.raises(ValueError, match="--expert-kwargs"):
+        expert_settings({}, "[1, 2]")

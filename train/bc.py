@@ -3,8 +3,7 @@
 Three views of the same episodes:
 
 * ``--view central``: one network (:class:`~baselines.policies.policy_nets.CentralMLP`) maps the
-env's
-  flat observation to the whole fleet's action; read from the Minari dataset (hdf5).
+  env's flat observation to the whole fleet's action; read from the Minari dataset (hdf5).
 * ``--view per_robot``: one network shared by every robot
   (:class:`~baselines.policies.policy_nets.PerRobotNet`) maps a robot's own observation to its
   action; read from the dataset's ``per_robot.npz``. Its neighbour slots are pooled, so the policy
@@ -49,6 +48,12 @@ action is a function of the state, so labels cost microseconds, not a plan::
     python train/bc.py --dataset '' --teacher potential-field --teacher-episodes 300 \
         --eval-env gcm_env/RandomForest-v1 --eval-env-kwargs '{start_noise: 0.1}' \
         --dagger-rounds 8 --dagger-episodes 60 --dagger-epochs 8 --out runs/bc_pf_rf
+
+``--teacher-by-size 3:expert`` gives the fleets of some sizes another teacher: here the
+planner expert drives and labels the 3-robot episodes (it plans at each reset and, with
+``--dagger-replan true``, again from a state past its replan error), where the predictive field
+stalls in front of trunks; ``--expert-kwargs '{clock: progress, max_plans: 12}'`` sets its
+:class:`~baselines.policies.expert.ExpertConfig` (over the dataset's settings, if any).
 
 Loss: mean squared error between the network's output and the expert's action (both in
 [-1, 1]), Adam, minibatches drawn from a ``numpy.random.Generator`` seeded by ``--seed``; a
@@ -156,6 +161,12 @@ class Args:
     teacher_episodes: int = 0
     """with --dataset '': the first data are this many episodes driven by the teacher in
     --eval-env (training seeds)"""
+    teacher_by_size: str = ""
+    """comma-separated N:TEACHER pairs (e.g. 3:expert) that replace --teacher for the fleets of
+    N robots, in the teacher's episodes and DAgger's labels; '': --teacher for every size"""
+    expert_kwargs: str = "{}"
+    """YAML mapping of ExpertConfig settings (e.g. {clock: progress, max_plans: 12}) over the
+    expert teacher's: the dataset's, or the defaults with --dataset ''"""
 
 
 # ----------------------------------------------------------------------------- data
@@ -242,6 +253,30 @@ def make_teacher(teacher: str, expert: dict):
     return CONTROLLERS[teacher]()
 
 
+def teachers_by_size(teacher: str, by_size: str) -> dict[int | None, str]:
+    """``{None: --teacher, N: teacher of the fleets of N robots}`` from ``--teacher-by-size``
+    (``"3:expert,4:predictive-field"``); one clear error naming the flag and pair otherwise."""
+    out: dict[int | None, str] = {None: teacher}
+    for pair in filter(None, (p.strip() for p in by_size.split(","))):
+        n, sep, name = pair.partition(":")
+        if not sep or not n.strip().isdigit() or int(n) < 2 or not name.strip():
+            raise ValueError(f"--teacher-by-size must be N:TEACHER pairs (N >= 2), got {pair!r}")
+        out[int(n)] = name.strip()
+    return out
+
+
+def expert_settings(expert: dict, expert_kwargs: str) -> dict:
+    """The expert teacher's settings: ``expert`` (the dataset's) with ``--expert-kwargs`` over
+    them, checked by :class:`~baselines.policies.expert.ExpertConfig` (naming a bad key)."""
+    from baselines.policies.expert import ExpertConfig
+
+    extra = yaml.safe_load(expert_kwargs) or {}
+    if not isinstance(extra, dict):
+        raise ValueError(f"--expert-kwargs must be a YAML mapping, got {expert_kwargs!r}")
+    ExpertConfig.from_dict(expert).with_overrides(extra)  # raises on an unknown key or type
+    return {**expert, **extra}
+
+
 def episode_settings(env_kwargs: dict, fleet_sizes: str, densities: str) -> list[dict]:
     """The env kwargs of each episode in turn: ``env_kwargs`` with every (fleet size, density)
     of ``--fleet-sizes`` x ``--densities`` in ``generator_kwargs`` (one entry when both are
@@ -287,6 +322,7 @@ def dagger_data(
     teacher: str = "expert",
     max_steps: int = 0,
     unsafe_copies: int = 0,
+    by_size: dict[int, str] | None = None,
 ) -> tuple:
     """DAgger's new data: the states the clone visits, labelled with the teacher's actions.
 
@@ -296,10 +332,12 @@ def dagger_data(
     :func:`episode_settings`): episode ``e`` runs with entry ``e % len``, so one call mixes
     fleet sizes and maps; ``max_steps > 0`` caps each episode; ``unsafe_copies > 0`` adds that
     many copies of each state where the clone's action fails the brake check of
-    :class:`~baselines.policies.controllers.SafetyFilter`. Returns ``(groups, stats,
-    episodes)``: ``groups[N] = (x, y)``, float32 tensors in the view's layout for the fleets of
-    N robots (central (T, obs_dim); per_robot (T * N, D); graph (T, N, D)), the success and
-    step count, and ``{"lengths": each episode's steps, "n_robots": each episode's N}``.
+    :class:`~baselines.policies.controllers.SafetyFilter`; ``by_size[N]`` names the teacher of
+    the fleets of N robots in place of ``teacher`` (:func:`teachers_by_size`). Returns
+    ``(groups, stats, episodes)``: ``groups[N] = (x, y)``, float32 tensors in the view's layout
+    for the fleets of N robots (central (T, obs_dim); per_robot (T * N, D); graph (T, N, D)),
+    the success and step count, and ``{"lengths": each episode's steps, "n_robots": each
+    episode's N}``.
     """
     import gymnasium as gym
     import torch
@@ -308,7 +346,8 @@ def dagger_data(
     from baselines.policies.controllers import SafetyFilter
     from gcm_env.connectivity import GCMModel
 
-    labeller = make_teacher(teacher, expert)
+    by_size = {n: t for n, t in (by_size or {}).items() if n is not None}
+    labellers = {name: make_teacher(name, expert) for name in {teacher, *by_size.values()}}
     check = SafetyFilter(mode="brake") if net is not None and unsafe_copies > 0 else None
     settings = env_kwargs if isinstance(env_kwargs, list) else [env_kwargs]
     cap = {"max_episode_steps": int(max_steps)} if max_steps > 0 else {}
@@ -320,15 +359,17 @@ def dagger_data(
     for e, seed in enumerate(seeds):
         env = envs[e % len(envs)]
         obs, _ = env.reset(seed=int(seed))
-        labeller.reset(env, int(seed))
         sim = env.unwrapped.sim
         n = sim.n_robots
+        name = by_size.get(n, teacher)
+        labeller = labellers[name]
+        labeller.reset(env, int(seed))
         if check is not None:
             check.reset(sim, GCMModel.from_scenario(sim.scenario), int(seed))
         xs, ys = rows.setdefault(n, ([], []))
         done, info, t = False, {}, 0
         while not done:
-            label = labeller.act(obs, replan=replan) if teacher == "expert" else labeller.act(obs)
+            label = labeller.act(obs, replan=replan) if name == "expert" else labeller.act(obs)
             x = obs if view == "central" else sim.task.observe_agents(sim.state)
             x = np.asarray(x, dtype=np.float32)
             if net is None:
@@ -384,9 +425,10 @@ def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
         raise ValueError("--teacher-episodes must be at most 1000 (their seeds precede DAgger's)")
     seeds = [training_seed(args.seed, e) for e in range(args.teacher_episodes)]
     settings = episode_settings(env_kwargs, args.fleet_sizes, args.densities)
+    expert = expert_settings({}, args.expert_kwargs)
     groups, stats, episodes = dagger_data(
-        None, args.view, env_id, settings, {}, seeds, teacher=args.teacher,
-        max_steps=args.dagger_max_steps,
+        None, args.view, env_id, settings, expert, seeds, True, args.teacher,
+        args.dagger_max_steps, by_size=teachers_by_size(args.teacher, args.teacher_by_size),
     )  # fmt: skip
     out = {
         "groups": {
@@ -398,7 +440,7 @@ def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
             for n, (x, y) in groups.items()
         },
         "env_id": env_id,
-        "expert": {},
+        "expert": expert,
         "teacher_success": stats["teacher_success"],
     }
     return _flatten_single(out, args.view)
@@ -500,6 +542,7 @@ def train_one(args: Args) -> dict:
 
     if args.dagger_unsafe_copies < 0:
         raise ValueError(f"--dagger-unsafe-copies must be >= 0, got {args.dagger_unsafe_copies}")
+    by_size = teachers_by_size(args.teacher, args.teacher_by_size)
 
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -514,6 +557,7 @@ def train_one(args: Args) -> dict:
         raise ValueError(f"--eval-env-kwargs must be a YAML mapping, got {args.eval_env_kwargs!r}")
     if args.dataset:
         data = load_dataset(args.dataset, args.view)
+        data["expert"] = expert_settings(data["expert"], args.expert_kwargs)
     else:
         data = teacher_dataset(args, args.eval_env, eval_kwargs)
     groups = data.get("groups") or {data["n_robots"]: data}  # fleet size -> rows
@@ -627,6 +671,7 @@ def train_one(args: Args) -> dict:
             args.teacher,
             args.dagger_max_steps,
             args.dagger_unsafe_copies,
+            by_size,
         )
         for n, (x_new, y_new) in new.items():
             x, y = train.get(n, (x_new[:0], y_new[:0]))
@@ -659,6 +704,7 @@ def train_one(args: Args) -> dict:
         "epochs": total_epochs,
         "dagger": dagger,
         "teacher": args.teacher,
+        **({"teacher_by_size": args.teacher_by_size} if args.teacher_by_size else {}),
         "teacher_success": data.get("teacher_success"),
         "samples": sum(len(x) for x, _ in train.values()),
         "best_val_loss": best,
