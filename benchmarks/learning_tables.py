@@ -8,6 +8,8 @@ another id, such as ``gcm_env/Forest-v1`` or ``gcm_env/Academic-v1``: one table 
 scenario's own fleet size, ``--sizes`` unused; maps the policies never trained on):
 
 * ``expert``: the planner expert; ``teacher``: the ``predictive-field`` controller;
+  ``teacher-escape``: ``predictive-escape`` (the detour teacher that calls the planner when the
+  fleet stalls);
 * ``deepsets``: ``models/bc_mpc_per_robot_randomforest_ring_r16`` (the per-robot network with
   pooled neighbour slots, trained on 4 robots);
 * ``graph``: ``models/graph_bc_randomforest_detour3`` (the graph policy, mixed fleets), and
@@ -69,6 +71,7 @@ UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
 ROWS: dict[str, tuple[str, bool | str]] = {
     "expert": ("expert", False),
     "teacher": ("predictive-field", False),
+    "teacher-escape": ("predictive-escape", False),
     "deepsets": ("models/bc_mpc_per_robot_randomforest_ring_r16", False),
     "graph": (GRAPH, False),
     "graph+shield": (GRAPH, "hold"),

@@ -14,6 +14,7 @@ from baselines.policies.controllers import (
     GradientAscent,
     PotentialField,
     PredictiveDetour,
+    PredictiveEscape,
     PredictiveField,
     _detour,
 )
@@ -167,3 +168,31 @@ def test_predictive_detour_passes_the_tree_that_stalls_three_robots():
             done = terminated or truncated
         causes.append(info["termination_cause"])
     assert causes == ["", "success"]
+
+
+def test_predictive_escape_plans_past_the_trunk_inside_the_triangle():
+    """3 robots, training seed 7: the trunk stands inside the fleet's triangle and the detour
+    teacher stands still until the time limit; the escape teacher notices the stall, plans
+    from there and reaches the goal, the same way on a second run (its planner seed is the
+    reset seed's)."""
+    env = gym.make(
+        "gcm_env/RandomForest-v1",
+        start_noise=0.1,
+        task_config={"rays": "ring"},
+        generator_kwargs={"n_robots": 3},
+        max_episode_steps=800,
+    )
+    runs = []
+    for policy in (PredictiveDetour(), PredictiveEscape(), PredictiveEscape()):
+        obs, _ = env.reset(seed=7)
+        policy.reset(env, 7)
+        done, actions = False, []
+        while not done:
+            actions.append(policy.act(obs))
+            obs, _, terminated, truncated, info = env.step(actions[-1])
+            done = terminated or truncated
+        runs.append((info["termination_cause"], np.array(actions), getattr(policy, "_plans", 0)))
+    (cause0, _, _), (cause1, a1, plans1), (cause2, a2, _) = runs
+    assert (cause0, cause1, cause2) == ("", "success", "success")
+    assert plans1 >= 1
+    np.testing.assert_array_equal(a1, a2)

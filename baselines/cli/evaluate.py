@@ -62,6 +62,7 @@ def add_evaluate_command(sub: Any) -> None:
         "policy",
         metavar="POLICY",
         help="expert, go-to-goal, gradient, potential-field, predictive-field, predictive-detour, "
+        "predictive-escape, "
         "or a policy saved by train/ (folder or policy.pt)",
     )
     p.add_argument("--env", required=True, metavar="ENV_ID", help="registered id, gcm_env/...")

@@ -69,6 +69,7 @@ __all__ = [
     "GradientAscent",
     "PotentialField",
     "PredictiveDetour",
+    "PredictiveEscape",
     "PredictiveField",
     "SafetyFilter",
     "velocity_to_action",
@@ -391,6 +392,53 @@ class PredictiveDetour(PredictiveField):
     name: str = "predictive-detour"
 
 
+@dataclass
+class PredictiveEscape(PredictiveDetour):
+    """:class:`PredictiveDetour` that calls the planner when the fleet stalls: the teacher for
+    3 robots. The field's local minima are fleets split round trunks (a line of robots across
+    the way, each link through a gap, ``lambda2`` about 1): the goal pull, scaled down by the
+    connectivity margin, balances the ascent of ``lambda2`` and the trees' repulsion, and the
+    fleet stands still until the time limit (55 % of 20 validation maps at 3 robots for
+    ``predictive-detour``). When the fleet's centroid has come less than ``stall_distance``
+    closer to the goal formation's in the last ``stall_steps`` steps, the planner expert
+    (:class:`~baselines.policies.expert.ExpertPolicy`, ``clock="progress"``) plans from the
+    current configuration and its tracker drives the fleet for the rest of the episode; when
+    that plan fails, the field goes on and the next stall plans again (at most ``max_plans``).
+
+    Its action is a function of the state until the first stall; after it, of the plan, whose
+    planner seed comes from the reset seed and the number of plans (deterministic).
+    """
+
+    stall_steps: int = 100
+    stall_distance: float = 0.3
+    max_plans: int = 3
+    name: str = "predictive-escape"
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        from baselines.policies.expert import ExpertConfig, ExpertPolicy
+
+        super().reset(env, seed)
+        self._env, self._seed = env, 0 if seed is None else int(seed)
+        self._expert = ExpertPolicy(ExpertConfig(clock="progress", max_plans=self.max_plans))
+        self._tracking, self._plans, self._recent = False, 0, []
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        if self._tracking:
+            return self._expert.act(obs, replan=True)
+        centre = self._sim.state.q[:, :3].mean(axis=0)
+        self._recent.append(float(np.linalg.norm(centre - self._goal_centre)))
+        if len(self._recent) > self.stall_steps:
+            progress = self._recent.pop(0) - self._recent[-1]
+            if progress < self.stall_distance and self._plans < self.max_plans:
+                self._recent.clear()
+                self._plans += 1
+                self._expert.reset(self._env, self._seed * 100 + self._plans)
+                if self._expert.trajectory is not None:
+                    self._tracking = True
+                    return self._expert.act(obs, replan=True)
+        return super().act(obs)
+
+
 def _predict_configs(
     sim: Any, commands: np.ndarray, horizon: int, hold: int | None = None
 ) -> np.ndarray:
@@ -451,4 +499,5 @@ CONTROLLERS = {
     "potential-field": PotentialField,
     "predictive-field": PredictiveField,
     "predictive-detour": PredictiveDetour,
+    "predictive-escape": PredictiveEscape,
 }
