@@ -404,6 +404,10 @@ class PredictiveEscape(PredictiveDetour):
     (:class:`~baselines.policies.expert.ExpertPolicy`, ``clock="progress"``) plans from the
     current configuration and its tracker drives the fleet for the rest of the episode; when
     that plan fails, the field goes on and the next stall plans again (at most ``max_plans``).
+    The tracker steers only horizontally: the climb is the field's, and the command passes the
+    same safety filter as the field's. The planner's paths climb and sink at random (a 3D
+    search), which the field never does; a student that learned the climbs from the 3-robot
+    labels flew out of bounds at every fleet size.
 
     Its action is a function of the state until the first stall; after it, of the plan, whose
     planner seed comes from the reset seed and the number of plans (deterministic).
@@ -424,7 +428,7 @@ class PredictiveEscape(PredictiveDetour):
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self._tracking:
-            return self._expert.act(obs, replan=True)
+            return self._track(obs)
         centre = self._sim.state.q[:, :3].mean(axis=0)
         self._recent.append(float(np.linalg.norm(centre - self._goal_centre)))
         if len(self._recent) > self.stall_steps:
@@ -435,8 +439,17 @@ class PredictiveEscape(PredictiveDetour):
                 self._expert.reset(self._env, self._seed * 100 + self._plans)
                 if self._expert.trajectory is not None:
                     self._tracking = True
-                    return self._expert.act(obs, replan=True)
+                    return self._track(obs)
         return super().act(obs)
+
+    def _track(self, obs: np.ndarray) -> np.ndarray:
+        """The planner's tracker, horizontally, with the field's climb, behind the filter."""
+        n = self._sim.n_robots
+        command = self._expert.act(obs, replan=True).reshape(n, -1).astype(np.float64)
+        if not self._sim.planar:
+            command[:, 2] = PotentialField.act(self, obs).reshape(n, -1)[:, 2]
+        chosen, _ = self._filter.filter(command)
+        return chosen.astype(np.float32).reshape(-1)
 
 
 def _predict_configs(
