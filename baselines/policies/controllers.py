@@ -1,6 +1,7 @@
-"""Hand-written fleet controllers: ``go-to-goal``, ``gradient`` (connectivity maintenance) and
-``potential-field`` (reactive formation control) and ``predictive-field`` (the same behind a
-sampling-based safety filter).
+"""Hand-written fleet controllers: ``go-to-goal``, ``gradient`` (connectivity maintenance),
+``potential-field`` (reactive formation control), ``predictive-field`` (the same behind a
+sampling-based safety filter), ``predictive-detour`` (with a detour round obstacles) and
+``predictive-escape`` (that one, calling the planner when the fleet stalls).
 
 Both follow the policy protocol of :mod:`baselines.data.evaluate` (the planner expert's shape):
 ``policy.reset(env, seed)`` right after ``env.reset(seed=seed)``, then ``policy.act(obs)`` each
@@ -47,6 +48,9 @@ expert), so they work for any scenario, fleet size and dynamics the env supports
   takes the one whose first bad step is latest, then whose fleet ends nearest the goal. The
   prediction is exact for ``kinematic3d`` (its own integrator); for the planar drives it is
   the same bounded-acceleration tracking without pymunk's contacts.
+* :class:`PredictiveEscape`: :class:`PredictiveDetour` until the fleet stalls (a local minimum
+  of the field), then the planner expert's plan from there, tracked horizontally behind the
+  same filter: the teacher that is good at 3 robots too.
 
 The velocity command ``v_i`` (m/s) becomes the action of the env's dynamics: ``v / v_max``
 (norm capped at 1) for ``kinematic3d`` (4 values per robot) and planar holonomic robots (3),
