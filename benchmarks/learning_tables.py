@@ -20,6 +20,8 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   rounds), and ``graph-near2+brake``;
 * ``graph-unsafe4``: ``models/graph_bc_randomforest_unsafe4`` (the same 12 rounds with
   ``--dagger-unsafe-copies 4``), and ``graph-unsafe4+brake``;
+* ``graph-escape3``: ``models/graph_bc_randomforest_escape3`` (``graph-near`` continued with the
+  ``predictive-escape`` teacher at 3 robots), and ``graph-escape3+brake``;
 * ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
   with ``task_config.local_only``), and ``local+shield``: the same behind the shield (the shield
   itself reads the true state, as it does for ``graph+shield``);
@@ -66,6 +68,7 @@ LOCAL = "models/graph_bc_randomforest_local_detour"
 NEAR = "models/graph_bc_randomforest_near"
 NEAR2 = "models/graph_bc_randomforest_near2"
 UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
+ESCAPE3 = "models/graph_bc_randomforest_escape3"
 #: row name -> (policy spec, shield: False, or the :class:`~baselines.policies.shield.Shield`'s
 #: mode, "hold" or "brake")
 ROWS: dict[str, tuple[str, bool | str]] = {
@@ -83,6 +86,8 @@ ROWS: dict[str, tuple[str, bool | str]] = {
     "graph-near2+brake": (NEAR2, "brake"),
     "graph-unsafe4": (UNSAFE4, False),
     "graph-unsafe4+brake": (UNSAFE4, "brake"),
+    "graph-escape3": (ESCAPE3, False),
+    "graph-escape3+brake": (ESCAPE3, "brake"),
     "local": (LOCAL, False),
     "local+shield": (LOCAL, "hold"),
     "local+brake": (LOCAL, "brake"),
