@@ -17,7 +17,7 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
 * ``graph-near``: ``models/graph_bc_randomforest_near`` (the graph policy continued with
   ``task_config.near_goal_range``, the goal offset in metres), and ``graph-near+shield``;
 * ``graph-near2``: ``models/graph_bc_randomforest_near2`` (``graph-near`` after 12 more DAgger
-  rounds), and ``graph-near2+brake``;
+  rounds), ``graph-near2+shield`` and ``graph-near2+brake``;
 * ``graph-unsafe4``: ``models/graph_bc_randomforest_unsafe4`` (the same 12 rounds with
   ``--dagger-unsafe-copies 4``), and ``graph-unsafe4+brake``;
 * ``graph-escape3``: ``models/graph_bc_randomforest_escape3`` (``graph-near`` continued with the
@@ -83,6 +83,7 @@ ROWS: dict[str, tuple[str, bool | str]] = {
     "graph-near+shield": (NEAR, "hold"),
     "graph-near+brake": (NEAR, "brake"),
     "graph-near2": (NEAR2, False),
+    "graph-near2+shield": (NEAR2, "hold"),
     "graph-near2+brake": (NEAR2, "brake"),
     "graph-unsafe4": (UNSAFE4, False),
     "graph-unsafe4+brake": (UNSAFE4, "brake"),
