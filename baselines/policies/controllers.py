@@ -402,8 +402,8 @@ class PredictiveEscape(PredictiveDetour):
     3 robots. The field's local minima are fleets split round trunks (a line of robots across
     the way, each link through a gap, ``lambda2`` about 1): the goal pull, scaled down by the
     connectivity margin, balances the ascent of ``lambda2`` and the trees' repulsion, and the
-    fleet stands still until the time limit (55 % of 20 validation maps at 3 robots for
-    ``predictive-detour``). When the fleet's centroid has come less than ``stall_distance``
+    fleet stands still until the time limit (``predictive-detour`` on 11 of 20 validation maps
+    at 3 robots). When the fleet's centroid has come less than ``stall_distance``
     closer to the goal formation's in the last ``stall_steps`` steps, the planner expert
     (:class:`~baselines.policies.expert.ExpertPolicy`, ``clock="progress"``) plans from the
     current configuration and its tracker drives the fleet for the rest of the episode; when
