@@ -148,25 +148,30 @@ def test_detour_is_a_horizontal_tangent_on_the_side_already_taken():
     np.testing.assert_allclose(_detour(np.array([0.0, 0.0, -1.0]), np.eye(3)[2]), 0.0)
 
 
-def test_predictive_detour_passes_the_tree_that_stalls_three_robots():
-    """3 robots meet a tree head-on (training seed 0, ring sensor): the predictive field stalls
-    in front of it; with the detour the fleet goes round and reaches the goal."""
+def _drive_three_robots(policy, seed: int, max_steps: int) -> tuple[str, np.ndarray]:
+    """``policy`` drives 3 robots on RandomForest-v1 map ``seed`` (ring sensor) to the episode's
+    end: its termination cause and the actions it took."""
     env = gym.make(
         "gcm_env/RandomForest-v1",
         start_noise=0.1,
         task_config={"rays": "ring"},
         generator_kwargs={"n_robots": 3},
-        max_episode_steps=600,
+        max_episode_steps=max_steps,
     )
-    causes = []
-    for policy in (PredictiveField(), PredictiveDetour()):
-        obs, _ = env.reset(seed=0)
-        policy.reset(env, 0)
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(policy.act(obs))
-            done = terminated or truncated
-        causes.append(info["termination_cause"])
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env, seed)
+    done, actions = False, []
+    while not done:
+        actions.append(policy.act(obs))
+        obs, _, terminated, truncated, info = env.step(actions[-1])
+        done = terminated or truncated
+    return info["termination_cause"], np.array(actions)
+
+
+def test_predictive_detour_passes_the_tree_that_stalls_three_robots():
+    """3 robots meet a tree head-on (training seed 0, ring sensor): the predictive field stalls
+    in front of it; with the detour the fleet goes round and reaches the goal."""
+    causes = [_drive_three_robots(p, 0, 600)[0] for p in (PredictiveField(), PredictiveDetour())]
     assert causes == ["", "success"]
 
 
@@ -175,24 +180,11 @@ def test_predictive_escape_plans_past_the_trunk_inside_the_triangle():
     teacher stands still until the time limit; the escape teacher notices the stall, plans
     from there and reaches the goal, the same way on a second run (its planner seed is the
     reset seed's)."""
-    env = gym.make(
-        "gcm_env/RandomForest-v1",
-        start_noise=0.1,
-        task_config={"rays": "ring"},
-        generator_kwargs={"n_robots": 3},
-        max_episode_steps=800,
-    )
-    runs = []
-    for policy in (PredictiveDetour(), PredictiveEscape(), PredictiveEscape()):
-        obs, _ = env.reset(seed=7)
-        policy.reset(env, 7)
-        done, actions = False, []
-        while not done:
-            actions.append(policy.act(obs))
-            obs, _, terminated, truncated, info = env.step(actions[-1])
-            done = terminated or truncated
-        runs.append((info["termination_cause"], np.array(actions), getattr(policy, "_plans", 0)))
-    (cause0, _, _), (cause1, a1, plans1), (cause2, a2, _) = runs
+    escape = PredictiveEscape()
+    cause0, _ = _drive_three_robots(PredictiveDetour(), 7, 800)
+    cause1, a1 = _drive_three_robots(escape, 7, 800)
+    plans1 = escape._plans
+    cause2, a2 = _drive_three_robots(PredictiveEscape(), 7, 800)
     assert (cause0, cause1, cause2) == ("", "success", "success")
     assert plans1 >= 1
     np.testing.assert_array_equal(a1, a2)
