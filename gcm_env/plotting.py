@@ -179,7 +179,13 @@ def draw_obstacles(
             coll.set_edgecolor((0.2, 0.2, 0.2, min(1.0, alpha + 0.15)))
         else:
             coll.set_edgecolor((0.0, 0.0, 0.0, 0.0))
-        ax.add_collection3d(coll)
+        # matplotlib pads ragged faces (a cylinder's quads and 24-gon caps) with np.empty and
+        # its autolim scans the padding too, so garbage (even NaN) could set the limits: scale
+        # to the real vertices instead.
+        had_data = ax.has_data()
+        ax.add_collection3d(coll, autolim=False)
+        v = np.concatenate(faces)
+        ax.auto_scale_xyz(v[:, 0], v[:, 1], v[:, 2], had_data=had_data)
         added.append(coll)
     return added
 

@@ -443,6 +443,37 @@ def test_draw_fleet_draws_one_line_per_weighted_link():
         draw_fleet(ax, np.zeros((4, 2)))
 
 
+def test_draw_obstacles_scales_to_the_vertices_not_to_matplotlibs_padding(monkeypatch):
+    """matplotlib pads a collection's ragged faces with ``np.empty``: padding that happens to
+    hold garbage must not reach the axes' limits (it once failed ``draw_fleet``'s ``get_zlim``
+    with "Axis limits cannot be NaN or Inf")."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    from gcm_env.plotting import draw_fleet, draw_obstacles
+
+    real_empty = np.empty
+
+    def garbage_empty(shape, dtype=float, **kwargs):
+        out = real_empty(shape, dtype=dtype, **kwargs)
+        if out.dtype.kind == "f":
+            out.fill(1e308)
+        return out
+
+    s = load_scenario("forest")
+    ax = Figure().add_subplot(projection="3d")
+    monkeypatch.setattr(np, "empty", garbage_empty)
+    draw_obstacles(ax, s)
+    monkeypatch.undo()
+    lo, hi = np.asarray(s.bounds.lo, float), np.asarray(s.bounds.hi, float)
+    limits = np.array([ax.get_xlim(), ax.get_ylim(), ax.get_zlim()])
+    slack = 0.1 * (hi - lo)  # the axes' margins
+    assert (limits[:, 0] >= lo - slack).all() and (limits[:, 1] <= hi + slack).all(), limits
+    draw_fleet(ax, s.start)
+
+
 def test_unwritable_output_exit_2(capsys, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
