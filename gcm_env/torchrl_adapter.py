@@ -134,32 +134,48 @@ class GcmTorchEnv(EnvBase):
 
     # ------------------------------------------------------------------ helpers
 
-    def _tensor(self, x: np.ndarray, dtype=torch.float32) -> torch.Tensor:
-        return torch.as_tensor(x, dtype=dtype, device=self.device)
+    def _output(
+        self,
+        central: np.ndarray,
+        info: dict[str, Any],
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        reward: np.ndarray | None = None,
+    ) -> TensorDictBase:
+        """The step output (a reset's without ``reward``); the per-robot rows come from the
+        world state the vector env has just measured.
 
-    def _observations(self, central: np.ndarray, info: dict[str, Any]) -> dict[str, Any]:
-        """The observation entries (the per-robot rows come from the world state the vector
-        env has just measured)."""
-        b, n = self.batch_size[0], self.n_agents
+        Each entry is made in numpy (a fleet's value repeated over its robots) and handed to
+        torch without a copy: TorchRL's collectors call this on every step and on almost every
+        step's partial reset, where a torch op or a TensorDict ``set`` per entry costs more than
+        the numpy arithmetic."""
+        b, n, dev = self.batch_size[0], self.n_agents, self.device
+
+        def per_robot(x: np.ndarray, dtype) -> torch.Tensor:
+            rows = np.repeat(np.asarray(x, dtype=dtype).reshape(b, 1, 1), n, axis=1)
+            return torch.from_numpy(rows).to(dev)
+
+        flags = {"done": terminated | truncated, "terminated": terminated, "truncated": truncated}
         agents = self.vec.task.observe_agents(self.vec._state)  # (B, N, agent_obs_dim)
-        infos = {
-            k: self._tensor(np.asarray(info[k], dtype=np.float32))
-            .reshape(b, 1, 1)
-            .expand(b, n, 1)
-            .clone()
-            for k in _INFO
+        group: dict[str, Any] = {
+            "observation": torch.as_tensor(agents, dtype=torch.float32, device=dev),
+            "info": {k: per_robot(info[k], np.float32) for k in _INFO},
         }
-        group = TensorDict(
-            {"observation": self._tensor(agents), "info": TensorDict(infos, batch_size=(b, n))},
-            batch_size=(b, n),
-            device=self.device,
-        )
-        return {GROUP: group, "state": self._tensor(central)}
+        group.update({k: per_robot(v, np.bool_) for k, v in flags.items()})
+        if reward is not None:
+            group["reward"] = per_robot(reward, np.float32)
+        root: dict[str, Any] = {
+            k: torch.from_numpy(np.asarray(v, dtype=np.bool_).reshape(b, 1)).to(dev)
+            for k, v in flags.items()
+        }
+        root["state"] = torch.as_tensor(central, dtype=torch.float32, device=dev)
+        root[GROUP] = TensorDict(group, batch_size=(b, n), device=dev)
+        return TensorDict(root, batch_size=self.batch_size, device=dev)
 
     # ------------------------------------------------------------------ EnvBase
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
-        b, n = self.batch_size[0], self.n_agents
+        b = self.batch_size[0]
         mask = None
         if tensordict is not None:
             reset = tensordict.get("_reset", None)
@@ -172,25 +188,13 @@ class GcmTorchEnv(EnvBase):
             central, info = self.vec.reset()
         else:
             central, info = self.vec.reset(options={"reset_mask": mask})
-        false_root = torch.zeros((b, 1), dtype=torch.bool, device=self.device)
-        false_agents = torch.zeros((b, n, 1), dtype=torch.bool, device=self.device)
-        out = self._observations(central, info)
-        out.update({k: false_root.clone() for k in _FLAGS})
-        out[GROUP].update({k: false_agents.clone() for k in _FLAGS})
-        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+        false = np.zeros(b, dtype=bool)
+        return self._output(central, info, false, false)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        b, n = self.batch_size[0], self.n_agents
         action = tensordict.get((GROUP, "action")).detach().cpu().numpy()
         central, reward, terminated, truncated, info = self.vec.step(action)
-        out = self._observations(central, info)
-        term = self._tensor(terminated, torch.bool).reshape(b, 1)
-        trunc = self._tensor(truncated, torch.bool).reshape(b, 1)
-        flags = {"terminated": term, "truncated": trunc, "done": term | trunc}
-        out.update(flags)
-        out[GROUP].update({k: v.reshape(b, 1, 1).expand(b, n, 1).clone() for k, v in flags.items()})
-        out[GROUP]["reward"] = self._tensor(reward).reshape(b, 1, 1).expand(b, n, 1).clone()
-        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+        return self._output(central, info, terminated, truncated, reward)
 
     def _set_seed(self, seed: int | None) -> None:
         # As TorchRL's Gym and PettingZoo wrappers: reseed at once by a reset (sub-env i with

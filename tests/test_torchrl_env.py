@@ -85,10 +85,19 @@ def test_rollout_matches_the_vector_env_across_episode_ends():
         row = got[t]
         np.testing.assert_array_equal(row["state"].numpy(), central)
         np.testing.assert_array_equal(row["agents", "observation"].numpy(), per_robot)
-        np.testing.assert_allclose(row["agents", "reward"][:, 0, 0].numpy(), reward, rtol=1e-6)
-        np.testing.assert_array_equal(row["terminated"][:, 0].numpy(), term)
-        np.testing.assert_array_equal(row["truncated"][:, 0].numpy(), trunc)
-        np.testing.assert_array_equal(row["agents", "info", "is_success"][:, 0, 0].numpy(), 0.0)
+
+        def every_robot(x, n=per_robot.shape[1]):  # a fleet's value, as each robot holds it
+            return np.repeat(np.asarray(x)[:, None, None], n, axis=1)
+
+        agents = row["agents"]
+        np.testing.assert_allclose(agents["reward"].numpy(), every_robot(reward), rtol=1e-6)
+        flags = {"terminated": term, "truncated": trunc, "done": term | trunc}
+        for key, value in flags.items():
+            np.testing.assert_array_equal(row[key].numpy(), value[:, None])
+            np.testing.assert_array_equal(agents[key].numpy(), every_robot(value))
+        for key in ("is_success", "cost"):
+            expected = every_robot(info[key]).astype(np.float32)
+            np.testing.assert_array_equal(agents["info", key].numpy(), expected)
         t += 1
         if (term | trunc).any():
             # The vector env resets on its next step and ignores that action; TorchRL resets at
