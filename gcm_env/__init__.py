@@ -80,7 +80,8 @@ def env(**kwargs: Any):
 
 
 def torchrl_env(env_id: str, num_envs: int = 1, **env_kwargs: Any):
-    """TorchRL env of ``env_id`` over the native vector env, one ``"agents"`` group (see
+    """TorchRL env of ``env_id`` over its native vector env (or, for ids without one such as
+    ``RandomForest``, over gymnasium's ``SyncVectorEnv``), one ``"agents"`` group (see
     :mod:`gcm_env.torchrl_adapter`; needs the ``marl`` extra; torch loads on first call)."""
     from gcm_env.torchrl_adapter import torchrl_env as _make
 

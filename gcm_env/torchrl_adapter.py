@@ -1,4 +1,4 @@
-"""TorchRL env over the native vector env: B fleets, one ``"agents"`` group, as ``VmasEnv``.
+"""TorchRL env over the GCM vector envs: B fleets, one ``"agents"`` group, as ``VmasEnv``.
 
 ``gcm_env.torchrl_env("gcm_env/Academic-v1", num_envs=64)`` returns a
 :class:`GcmTorchEnv` with ``batch_size=[num_envs]``. Its specs (what BenchMARL and TorchRL's
@@ -18,8 +18,12 @@ Episodes end for all robots together. A fleet that ends is put back at a start o
 ``reset`` with ``"_reset"`` (TorchRL's collectors and ``rollout`` do this), from its own
 generator: ``set_seed(s)`` reseeds sub-env i with ``s + i`` at once (a reset, as TorchRL's Gym
 and PettingZoo wrappers do), so the episodes that follow are those of a ``GCMEnv`` reset with
-``seed=s + i`` and then without a seed. Ids without a native vector env (``RandomForest``) are
-refused: use the PettingZoo path (``PettingZooWrapper(gcm_env.parallel_env(...))``) there.
+``seed=s + i`` and then without a seed. Ids with a native vector env run over it (one batched
+simulation); the others (``RandomForest``: every fleet its own map) over gymnasium's
+``SyncVectorEnv`` of single envs, which steps them in turn (the same episodes as the single
+env; several times faster per frame than TorchRL's ``PettingZooWrapper`` over
+``gcm_env.parallel_env`` in a ``SerialEnv``, which stays the path for users who come from
+PettingZoo).
 """
 
 from __future__ import annotations
@@ -47,21 +51,113 @@ _FLAGS = ("done", "terminated", "truncated")
 _INFO = ("is_success", "cost")
 
 
-def _native_vector_env(env_id: str, num_envs: int, env_kwargs: dict[str, Any]):
-    spec = gymnasium.spec(env_id)
-    if spec.vector_entry_point is None:
-        raise ValueError(
-            f"{env_id} has no native vector env; use the PettingZoo path "
-            "(torchrl.envs.PettingZooWrapper(gcm_env.parallel_env(...)))"
+class _SyncFleets:
+    """``num_envs`` single envs in gymnasium's ``SyncVectorEnv`` (next-step autoreset, as the
+    native vector env), for ids without a native vector env (``RandomForest``: every fleet
+    flies its own map), with the few members :class:`GcmTorchEnv` reads of the native one.
+
+    Sub-env ``i`` is ``gymnasium.make(env_id, **env_kwargs)``, reset with ``seed + i``: the
+    episodes of the single env. A fleet size that changes between episodes is refused (the
+    TorchRL specs fix it)."""
+
+    def __init__(self, env_id: str, num_envs: int, env_kwargs: dict[str, Any]) -> None:
+        from functools import partial
+
+        from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+        make = partial(gymnasium.make, env_id, disable_env_checker=True, **env_kwargs)
+        self.vec = SyncVectorEnv([make] * num_envs, autoreset_mode=AutoresetMode.NEXT_STEP)
+        self.envs = [e.unwrapped for e in self.vec.envs]
+        first = self.envs[0]
+        self.n_robots = int(first.scenario.n_robots)
+        self.action_dim = int(first.sim.dynamics.action_dim)
+        self.agent_obs_dim = int(first.sim.task.agent_obs_dim)
+        self.obs_dim = int(first.sim.task.obs_dim)
+        self.max_episode_steps = self.vec.envs[0].spec.max_episode_steps
+        self._action_shape = (num_envs, self.n_robots * self.action_dim)
+
+    def observe_agents(self) -> np.ndarray:
+        rows = [f.sim.task.observe_agents(f.sim.state) for f in self.envs]
+        shapes = {r.shape for r in rows}
+        if shapes != {(self.n_robots, self.agent_obs_dim)}:
+            raise ValueError(
+                f"every fleet must keep {self.n_robots} robots and {self.agent_obs_dim} "
+                f"features per robot (the TorchRL specs), got per-robot rows of shapes "
+                f"{sorted(shapes)}: give the generator a fixed n_robots"
+            )
+        return np.stack(rows)
+
+    @property
+    def curriculum(self):
+        return self.envs[0].curriculum
+
+    def set_curriculum_difficulty(self, difficulty: float) -> None:
+        for f in self.envs:
+            f.set_curriculum_difficulty(difficulty)
+
+    def drop_curriculum(self) -> None:
+        for f in self.envs:
+            f.curriculum = None
+
+    def reset(self, *, seed=None, options=None):
+        return self.vec.reset(seed=seed, options=options)
+
+    def step(self, actions: np.ndarray):
+        return self.vec.step(np.asarray(actions, dtype=np.float32).reshape(self._action_shape))
+
+    def close(self) -> None:
+        self.vec.close()
+
+
+class _NativeFleets:
+    """The native vector env (:class:`~gcm_env.envs.vector_env.GCMVectorEnv`) under the same
+    few members as :class:`_SyncFleets`."""
+
+    def __init__(self, env_id: str, num_envs: int, env_kwargs: dict[str, Any]) -> None:
+        self.vec = gymnasium.make_vec(
+            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs
         )
-    return gymnasium.make_vec(
-        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_kwargs
-    )
+        self.n_robots = int(self.vec.scenario.n_robots)
+        self.action_dim = int(self.vec.dynamics.action_dim)
+        self.agent_obs_dim = int(self.vec.task.agent_obs_dim)
+        self.obs_dim = int(self.vec.task.obs_dim)
+        self.max_episode_steps = self.vec.max_episode_steps
+
+    def observe_agents(self) -> np.ndarray:
+        # the per-robot rows of the world state the vector env has just measured
+        return self.vec.task.observe_agents(self.vec._state)
+
+    @property
+    def curriculum(self):
+        return self.vec.curriculum
+
+    def set_curriculum_difficulty(self, difficulty: float) -> None:
+        self.vec.set_curriculum_difficulty(difficulty)
+
+    def drop_curriculum(self) -> None:
+        self.vec.curriculum = None
+
+    def reset(self, *, seed=None, options=None):
+        return self.vec.reset(seed=seed, options=options)
+
+    def step(self, actions: np.ndarray):
+        return self.vec.step(actions)
+
+    def close(self) -> None:
+        self.vec.close()
+
+
+def _fleets(env_id: str, num_envs: int, env_kwargs: dict[str, Any]):
+    """The batch of fleets: the native vector env where the id has one, else sync."""
+    if gymnasium.spec(env_id).vector_entry_point is None:
+        return _SyncFleets(env_id, num_envs, env_kwargs)
+    return _NativeFleets(env_id, num_envs, env_kwargs)
 
 
 class GcmTorchEnv(EnvBase):
-    """TorchRL ``EnvBase`` over :class:`~gcm_env.envs.vector_env.GCMVectorEnv` (see the module
-    docstring for the specs)."""
+    """TorchRL ``EnvBase`` over :class:`~gcm_env.envs.vector_env.GCMVectorEnv`, or over
+    gymnasium's ``SyncVectorEnv`` for ids without one (see the module docstring for the
+    specs). ``vec`` is that gymnasium vector env."""
 
     batch_locked = True
 
@@ -79,19 +175,20 @@ class GcmTorchEnv(EnvBase):
         b = int(num_envs)
         super().__init__(device=device, batch_size=torch.Size([b]))
         self.env_id = env_id
-        self.vec = _native_vector_env(env_id, b, env_kwargs)
-        self.n_agents = n = self.vec.scenario.n_robots
+        self.fleets = _fleets(env_id, b, env_kwargs)
+        self.vec = self.fleets.vec  # the gymnasium vector env below
+        self.n_agents = n = self.fleets.n_robots
         self.agent_names = [f"robot_{i}" for i in range(n)]
         self.group_map = {GROUP: list(self.agent_names)}
-        self.max_steps = self.vec.max_episode_steps
+        self.max_steps = self.fleets.max_episode_steps
         self._make_specs()
         if seed is not None:
             self.set_seed(seed)
 
     def _make_specs(self) -> None:
         b, n, dev = self.batch_size[0], self.n_agents, self.device
-        task = self.vec.task
-        act_dim = int(self.vec.dynamics.action_dim)
+        fleets = self.fleets
+        act_dim = fleets.action_dim
         flag = {k: Categorical(2, shape=(b, n, 1), dtype=torch.bool, device=dev) for k in _FLAGS}
         info = Composite(
             {k: Unbounded((b, n, 1), dtype=torch.float32, device=dev) for k in _INFO},
@@ -101,12 +198,12 @@ class GcmTorchEnv(EnvBase):
         self.observation_spec = Composite(
             {
                 GROUP: Composite(
-                    observation=Bounded(-1.0, 1.0, (b, n, task.agent_obs_dim), device=dev),
+                    observation=Bounded(-1.0, 1.0, (b, n, fleets.agent_obs_dim), device=dev),
                     info=info,
                     shape=(b, n),
                     device=dev,
                 ),
-                "state": Bounded(-1.0, 1.0, (b, task.obs_dim), device=dev),
+                "state": Bounded(-1.0, 1.0, (b, fleets.obs_dim), device=dev),
             },
             shape=(b,),
             device=dev,
@@ -156,7 +253,7 @@ class GcmTorchEnv(EnvBase):
             return torch.from_numpy(rows).to(dev)
 
         flags = {"done": terminated | truncated, "terminated": terminated, "truncated": truncated}
-        agents = self.vec.task.observe_agents(self.vec._state)  # (B, N, agent_obs_dim)
+        agents = self.fleets.observe_agents()  # (B, N, agent_obs_dim)
         group: dict[str, Any] = {
             "observation": torch.as_tensor(agents, dtype=torch.float32, device=dev),
             "info": {k: per_robot(info[k], np.float32) for k in _INFO},
@@ -185,28 +282,29 @@ class GcmTorchEnv(EnvBase):
             if reset is not None:
                 mask = reset.reshape(b).cpu().numpy().astype(bool)
         if mask is None or mask.all():
-            central, info = self.vec.reset()
+            central, info = self.fleets.reset()
         else:
-            central, info = self.vec.reset(options={"reset_mask": mask})
+            central, info = self.fleets.reset(options={"reset_mask": mask})
         false = np.zeros(b, dtype=bool)
         return self._output(central, info, false, false)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get((GROUP, "action")).detach().cpu().numpy()
-        central, reward, terminated, truncated, info = self.vec.step(action)
+        central, reward, terminated, truncated, info = self.fleets.step(action)
         return self._output(central, info, terminated, truncated, reward)
 
     def _set_seed(self, seed: int | None) -> None:
         # As TorchRL's Gym and PettingZoo wrappers: reseed at once by a reset (sub-env i with
         # seed + i, as GCMVectorEnv.reset); the next reset() draws the following episodes.
-        self.vec.reset(seed=None if seed is None else int(seed))
+        self.fleets.reset(seed=None if seed is None else int(seed))
 
     def close(self, *, raise_if_closed: bool = True) -> None:
-        self.vec.close()
+        self.fleets.close()
         super().close(raise_if_closed=raise_if_closed)
 
 
 def torchrl_env(env_id: str, num_envs: int = 1, **env_kwargs: Any) -> GcmTorchEnv:
     """The TorchRL env of ``env_id`` with ``num_envs`` fleets (``device=`` and ``seed=`` are
-    :class:`GcmTorchEnv`'s; the other keywords go to ``gymnasium.make_vec``)."""
+    :class:`GcmTorchEnv`'s; the other keywords go to ``gymnasium.make_vec``, or to
+    ``gymnasium.make`` for each fleet of an id without a native vector env)."""
     return GcmTorchEnv(env_id, num_envs, **env_kwargs)

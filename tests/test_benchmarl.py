@@ -144,9 +144,9 @@ def test_export_best_writes_the_actor_of_the_best_evaluation(tmp_path):
         train_one(dataclasses.replace(args, export="first"))
 
 
-def test_mappo_runs_on_randomforest_through_the_pettingzoo_path(tmp_path):
-    """RandomForest (a new forest per reset) has no native vector env: BenchMARL batches its
-    PettingZoo envs in a SerialEnv, below which train/marl.py finds no curriculum to set."""
+def test_mappo_runs_on_randomforest_over_the_sync_vector_env(tmp_path):
+    """RandomForest (a new forest per reset) has no native vector env: its BenchMARL task runs
+    GcmTorchEnv over gymnasium's SyncVectorEnv (train/marl.py finds no curriculum to set)."""
     from train.marl import train_one
 
     args = tiny_args(task="randomforest", frames=600, n_envs=2, eval_episodes=1,

@@ -1,4 +1,5 @@
-"""The TorchRL env over the native vector env (gcm_env.torchrl_env, gcm_env.torchrl_adapter)."""
+"""The TorchRL env over the native vector env, or over gymnasium's SyncVectorEnv where an id has
+none (gcm_env.torchrl_env, gcm_env.torchrl_adapter)."""
 
 from __future__ import annotations
 
@@ -106,14 +107,42 @@ def test_rollout_matches_the_vector_env_across_episode_ends():
     assert got["truncated"].any(), "the budget must cross an episode end"
 
 
-def test_only_native_vector_ids_and_torch_loads_lazily():
-    with pytest.raises(ValueError, match="RandomForest-v1 has no native vector env"):
-        GcmTorchEnv("gcm_env/RandomForest-v1", 2)
+def test_bad_sizes_are_refused_and_torch_loads_lazily():
     with pytest.raises(ValueError, match="num_envs must be >= 1"):
         GcmTorchEnv("gcm_env/Open-v1", 0)
+    with pytest.raises(ValueError, match="num_envs must be >= 1"):
+        GcmTorchEnv("gcm_env/RandomForest-v1", 0)
     code = "import sys, gcm_env; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_ids_without_a_native_vector_env_run_the_single_envs_episodes():
+    """RandomForest (a new map per fleet and reset) runs over SyncVectorEnv: fleet i flies the
+    episodes of a single env reset with seed + i, then without a seed, across episode ends."""
+    kw = {"max_episode_steps": 5, "horizon": 5, "start_noise": 0.1}
+    b, steps = 2, 12
+    env = GcmTorchEnv("gcm_env/RandomForest-v1", b, **kw)
+    check_env_specs(env)
+    env.set_seed(11)
+    acts = _actions(steps, b, env.n_agents, seed=2)
+    got = _run(env, acts)
+    singles = [gym.make("gcm_env/RandomForest-v1", **kw) for _ in range(b)]
+    for i, single in enumerate(singles):
+        single.reset(seed=11 + i)  # set_seed's reset, then the rollout's
+        single.reset()
+        for k in range(steps):
+            central, reward, term, trunc, _ = single.step(acts[k, i].reshape(-1).numpy())
+            sim = single.unwrapped.sim
+            row = got[k, i]
+            np.testing.assert_array_equal(row["state"].numpy(), central)
+            agents = sim.task.observe_agents(sim.state)
+            np.testing.assert_array_equal(row["agents", "observation"].numpy(), agents)
+            np.testing.assert_allclose(row["agents", "reward"].numpy(), reward, rtol=1e-6)
+            assert bool(row["terminated"]) == term and bool(row["truncated"]) == trunc
+            if term or trunc:
+                single.reset()
+    assert got["truncated"].sum() >= 2, "the budget must cross an episode end per fleet"
 
 
 def test_a_partial_reset_redraws_only_the_masked_fleets_from_their_own_generators():

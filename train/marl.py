@@ -101,8 +101,8 @@ def _gcm_base(env: Any) -> Any:
 
     seen = 0
     while env is not None and not isinstance(env, GcmTorchEnv) and seen < 8:
-        if isinstance(env, BatchedEnvBase):  # SerialEnv (RandomForest): no native env below,
-            return None  # and its __getattr__ would ask every sub-env, recursively
+        if isinstance(env, BatchedEnvBase):  # SerialEnv (the PettingZoo path): no GcmTorchEnv
+            return None  # below, and its __getattr__ would ask every sub-env, recursively
         env = getattr(env, "base_env", None)
         seen += 1
     return env if isinstance(env, GcmTorchEnv) else None
@@ -112,13 +112,13 @@ def _drop_curriculum(env: Any) -> None:
     """Episodes of ``env`` start at the scenario's start (its curriculum removed)."""
     base = _gcm_base(env)
     if base is not None:
-        base.vec.curriculum = None
+        base.fleets.drop_curriculum()
 
 
 def _set_difficulty(env: Any, difficulty: float) -> None:
     base = _gcm_base(env)
-    if base is not None and base.vec.curriculum is not None:
-        base.vec.set_curriculum_difficulty(difficulty)
+    if base is not None and base.fleets.curriculum is not None:
+        base.fleets.set_curriculum_difficulty(difficulty)
 
 
 def _episode_stats(rollouts: list) -> dict[str, float]:

@@ -19,11 +19,13 @@ experiment.run()
 
 Each member's config (``conf/task/gcm/NAME.yaml`` beside this file) has ``env_id`` (a
 registered ``-v1`` id), ``max_steps`` (its time limit, the evaluation rollout length) and
-``env_kwargs`` (passed to the env). Ids with a native vector env run as
-:class:`gcm_env.torchrl_adapter.GcmTorchEnv` (``num_envs`` fleets in one batch); the others
-(``RANDOMFOREST``) run the PettingZoo env through TorchRL's ``PettingZooWrapper``, which
-BenchMARL batches in a ``SerialEnv``. Both give one group ``"agents"`` and the centralised
-``"state"``.
+``env_kwargs`` (passed to the env). Every member runs as
+:class:`gcm_env.torchrl_adapter.GcmTorchEnv` (``num_envs`` fleets in one batch): over the native
+vector env where the id has one, else (``RANDOMFOREST``: every fleet its own map) over
+gymnasium's ``SyncVectorEnv`` of single envs. One group ``"agents"`` and the centralised
+``"state"``. Users who come from PettingZoo can build the same task through TorchRL's
+``PettingZooWrapper`` with :func:`pettingzoo_torchrl_env` (the same episodes; BenchMARL then
+batches it in a ``SerialEnv``, several times slower).
 
 The command line: ``python -m gcm_env.benchmarl.run algorithm=mappo task=gcm/open`` (BenchMARL's
 hydra entry point with these tasks registered; every BenchMARL override works).
@@ -138,10 +140,6 @@ class GcmTaskClass(TaskClass):
     ) -> Callable[[], EnvBase]:
         config = _check_config(copy.deepcopy(self.config), f"task gcm/{self.name.lower()}")
         env_id, steps, kwargs = config["env_id"], config["max_steps"], config["env_kwargs"]
-        if gymnasium.spec(env_id).vector_entry_point is None:
-            return lambda: pettingzoo_torchrl_env(
-                env_id, max_steps=steps, seed=seed, device=device, **kwargs
-            )
         if steps != gymnasium.spec(env_id).max_episode_steps:
             kwargs = {"max_episode_steps": steps, "horizon": steps, **kwargs}
         return lambda: GcmTorchEnv(env_id, num_envs, device=device, seed=seed, **kwargs)
