@@ -206,6 +206,35 @@ def test_benchmarl_command_line_runs_mappo_on_our_task(tmp_path):
     assert list(tmp_path.glob("mappo_open_mlp_*"))
 
 
+def test_benchmarl_hydra_sweep_runs_every_algorithm_and_task(tmp_path):
+    """``python -m gcm_env.benchmarl.run -m algorithm=mappo,ippo task=gcm/open,gcm/randomforest``
+    (hydra's multirun: BenchMARL's own way to spread a benchmark) runs all four experiments,
+    the RandomForest ones over the SyncVectorEnv."""
+    import subprocess
+    import sys
+
+    overrides = [
+        "-m",
+        "algorithm=mappo,ippo",
+        "task=gcm/open,gcm/randomforest",
+        "experiment.max_n_frames=600",
+        "experiment.on_policy_collected_frames_per_batch=600",
+        "experiment.on_policy_n_envs_per_worker=6",
+        "experiment.on_policy_minibatch_size=300",
+        "experiment.on_policy_n_minibatch_iters=1",
+        "experiment.evaluation=false",
+        "experiment.loggers=[csv]",
+        "experiment.render=false",
+        f"experiment.save_folder={tmp_path}",
+        f"hydra.sweep.dir={tmp_path / 'hydra'}",
+    ]
+    cmd = [sys.executable, "-m", "gcm_env.benchmarl.run", *overrides]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    runs = sorted(p.name.split("_mlp_")[0] for p in tmp_path.glob("*_mlp_*"))
+    assert runs == ["ippo_open", "ippo_randomforest", "mappo_open", "mappo_randomforest"]
+
+
 def test_marl_evaluation_runs_the_real_task_without_the_curriculum():
     """train/marl.py evaluates from the scenario's start: a curriculum at difficulty 1 would
     still start episodes anywhere along the path."""
