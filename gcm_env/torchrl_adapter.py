@@ -51,7 +51,28 @@ _FLAGS = ("done", "terminated", "truncated")
 _INFO = ("is_success", "cost")
 
 
-class _SyncFleets:
+class _Fleets:
+    """The batch of fleets under :class:`GcmTorchEnv`: a gymnasium vector env ``vec`` and the
+    few members the TorchRL env reads of it (set by the subclasses)."""
+
+    vec: Any
+    n_robots: int
+    action_dim: int
+    agent_obs_dim: int
+    obs_dim: int
+    max_episode_steps: int | None
+
+    def reset(self, *, seed=None, options=None):
+        return self.vec.reset(seed=seed, options=options)
+
+    def step(self, actions: np.ndarray):
+        return self.vec.step(actions)
+
+    def close(self) -> None:
+        self.vec.close()
+
+
+class _SyncFleets(_Fleets):
     """``num_envs`` single envs in gymnasium's ``SyncVectorEnv`` (next-step autoreset, as the
     native vector env), for ids without a native vector env (``RandomForest``: every fleet
     flies its own map), with the few members :class:`GcmTorchEnv` reads of the native one.
@@ -99,19 +120,12 @@ class _SyncFleets:
         for f in self.envs:
             f.curriculum = None
 
-    def reset(self, *, seed=None, options=None):
-        return self.vec.reset(seed=seed, options=options)
-
     def step(self, actions: np.ndarray):
         return self.vec.step(np.asarray(actions, dtype=np.float32).reshape(self._action_shape))
 
-    def close(self) -> None:
-        self.vec.close()
 
-
-class _NativeFleets:
-    """The native vector env (:class:`~gcm_env.envs.vector_env.GCMVectorEnv`) under the same
-    few members as :class:`_SyncFleets`."""
+class _NativeFleets(_Fleets):
+    """The native vector env (:class:`~gcm_env.envs.vector_env.GCMVectorEnv`)."""
 
     def __init__(self, env_id: str, num_envs: int, env_kwargs: dict[str, Any]) -> None:
         self.vec = gymnasium.make_vec(
@@ -137,17 +151,8 @@ class _NativeFleets:
     def drop_curriculum(self) -> None:
         self.vec.curriculum = None
 
-    def reset(self, *, seed=None, options=None):
-        return self.vec.reset(seed=seed, options=options)
 
-    def step(self, actions: np.ndarray):
-        return self.vec.step(actions)
-
-    def close(self) -> None:
-        self.vec.close()
-
-
-def _fleets(env_id: str, num_envs: int, env_kwargs: dict[str, Any]):
+def _fleets(env_id: str, num_envs: int, env_kwargs: dict[str, Any]) -> _Fleets:
     """The batch of fleets: the native vector env where the id has one, else sync."""
     if gymnasium.spec(env_id).vector_entry_point is None:
         return _SyncFleets(env_id, num_envs, env_kwargs)
