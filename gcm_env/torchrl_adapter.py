@@ -78,8 +78,8 @@ class _SyncFleets(_Fleets):
     flies its own map), with the few members :class:`GcmTorchEnv` reads of the native one.
 
     Sub-env ``i`` is ``gymnasium.make(env_id, **env_kwargs)``, reset with ``seed + i``: the
-    episodes of the single env. A fleet size that changes between episodes is refused (the
-    TorchRL specs fix it)."""
+    episodes of the single env. Its fleet size cannot change between episodes (``GCMEnv``
+    refuses a generator that draws another), so the TorchRL specs hold."""
 
     def __init__(self, env_id: str, num_envs: int, env_kwargs: dict[str, Any]) -> None:
         from functools import partial
@@ -98,15 +98,7 @@ class _SyncFleets(_Fleets):
         self._action_shape = (num_envs, self.n_robots * self.action_dim)
 
     def observe_agents(self) -> np.ndarray:
-        rows = [f.sim.task.observe_agents(f.sim.state) for f in self.envs]
-        shapes = {r.shape for r in rows}
-        if shapes != {(self.n_robots, self.agent_obs_dim)}:
-            raise ValueError(
-                f"every fleet must keep {self.n_robots} robots and {self.agent_obs_dim} "
-                f"features per robot (the TorchRL specs), got per-robot rows of shapes "
-                f"{sorted(shapes)}: give the generator a fixed n_robots"
-            )
-        return np.stack(rows)
+        return np.stack([f.sim.task.observe_agents(f.sim.state) for f in self.envs])
 
     @property
     def curriculum(self):

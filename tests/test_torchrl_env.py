@@ -145,6 +145,17 @@ def test_ids_without_a_native_vector_env_run_the_single_envs_episodes():
     assert got["truncated"].sum() >= 2, "the budget must cross an episode end per fleet"
 
 
+def test_a_fleet_that_changes_size_is_refused():
+    """The specs fix N, and the single env refuses a generator whose fleet size changes."""
+    env = GcmTorchEnv("gcm_env/RandomForest-v1", 2, generator_kwargs={"n_robots": 3})
+    env.reset()
+    other = gym.make("gcm_env/RandomForest-v1", generator_kwargs={"n_robots": 5})
+    other.reset(seed=0)
+    env.fleets.envs[1]._sim = other.unwrapped.sim  # as a generator drawing another size would
+    with pytest.raises(ValueError, match="the generator made 3 robots, the env has 5"):
+        env.reset()
+
+
 def test_a_partial_reset_redraws_only_the_masked_fleets_from_their_own_generators():
     env = GcmTorchEnv("gcm_env/Open-v1", 2, **ENV_KW)
     env.set_seed(4)
