@@ -74,15 +74,22 @@ def _time_collection(task, args, folder: Path) -> dict:
     return {"frames": frames, "fps_wall": frames / wall, "fps_cpu": frames / cpu}
 
 
-def _compare(sides: dict, args, n_envs: int) -> dict:
-    """Interleaved rounds of each side at ``n_envs`` fleets per batch; the ratios of the best."""
-    args = argparse.Namespace(**{**vars(args), "n_envs": n_envs})
+def interleaved_rounds(sides: dict, args, label: str = "") -> dict[str, list[dict]]:
+    """``args.rounds`` rounds of each side's collection in turn (ours, the peer, ours, ...):
+    side name -> one :func:`_time_collection` result per round."""
     runs: dict[str, list[dict]] = {k: [] for k in sides}
     for r in range(args.rounds):
         for name, task in sides.items():
-            res = _time_collection(task, args, Path(args.out) / f"{name}_{n_envs}_{r}")
+            res = _time_collection(task, args, Path(args.out) / f"{name}_{label}{r}")
             runs[name].append(res)
-            print(f"{n_envs} envs, round {r}, {name}: {res}", flush=True)
+            print(f"{label}round {r}, {name}: {res}", flush=True)
+    return runs
+
+
+def _compare(sides: dict, args, n_envs: int) -> dict:
+    """Interleaved rounds of each side at ``n_envs`` fleets per batch; the ratios of the best."""
+    args = argparse.Namespace(**{**vars(args), "n_envs": n_envs})
+    runs = interleaved_rounds(sides, args, label=f"{n_envs} envs, ")
     best = {k: max(v, key=lambda x: x["fps_cpu"]) for k, v in runs.items()}
     return {
         "n_envs": n_envs,

@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.bench_marl_throughput import _time_collection  # noqa: E402
+from benchmarks.bench_marl_throughput import interleaved_rounds  # noqa: E402
 from benchmarks.common import command_line, write_json  # noqa: E402
 from benchmarks.machine import machine, machine_info  # noqa: E402
 from gcm_env.benchmarl import GcmTask, GcmTaskClass, pettingzoo_torchrl_env  # noqa: E402
@@ -62,12 +62,7 @@ def main(argv: list[str] | None = None) -> dict:
     sides = {"sync": GcmTask.RANDOMFOREST.get_from_yaml(), "pettingzoo": _pettingzoo_task()}
     print(f"# {machine_info()}")
     print(f"# {command_line('bench_torchrl_paths.py', argv)}")
-    runs: dict[str, list[dict]] = {k: [] for k in sides}
-    for r in range(args.rounds):
-        for name, task in sides.items():
-            res = _time_collection(task, args, Path(args.out) / f"{name}_{r}")
-            runs[name].append(res)
-            print(f"round {r}, {name}: {res}", flush=True)
+    runs = interleaved_rounds(sides, args)
     best = {k: max(r["fps_wall"] for r in v) for k, v in runs.items()}
     doc = {
         "command": command_line("bench_torchrl_paths.py", argv),

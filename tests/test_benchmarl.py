@@ -178,6 +178,21 @@ def test_marl_refuses_bad_env_kwargs_and_init_files(tmp_path):
         load_networks(None, str(tmp_path / "missing.pt"))
 
 
+def _tiny_experiment(folder) -> list[str]:
+    """BenchMARL command-line overrides of a tiny on-policy experiment saved in ``folder``:
+    600-frame batches of 6 fleets, one minibatch pass, no evaluation, csv logs."""
+    return [
+        "experiment.on_policy_collected_frames_per_batch=600",
+        "experiment.on_policy_n_envs_per_worker=6",
+        "experiment.on_policy_minibatch_size=300",
+        "experiment.on_policy_n_minibatch_iters=1",
+        "experiment.evaluation=false",
+        "experiment.loggers=[csv]",
+        "experiment.render=false",
+        f"experiment.save_folder={folder}",
+    ]
+
+
 def test_benchmarl_command_line_runs_mappo_on_our_task(tmp_path):
     """``python -m gcm_env.benchmarl.run algorithm=mappo task=gcm/open`` (BenchMARL's hydra
     entry point), on a tiny budget."""
@@ -189,14 +204,7 @@ def test_benchmarl_command_line_runs_mappo_on_our_task(tmp_path):
         "task=gcm/open",
         "task.max_steps=30",
         "experiment.max_n_frames=1200",
-        "experiment.on_policy_collected_frames_per_batch=600",
-        "experiment.on_policy_n_envs_per_worker=6",
-        "experiment.on_policy_minibatch_size=300",
-        "experiment.on_policy_n_minibatch_iters=1",
-        "experiment.evaluation=false",
-        "experiment.loggers=[csv]",
-        "experiment.render=false",
-        f"experiment.save_folder={tmp_path}",
+        *_tiny_experiment(tmp_path),
         f"hydra.run.dir={tmp_path / 'hydra'}",
     ]
     cmd = [sys.executable, "-m", "gcm_env.benchmarl.run", *overrides]
@@ -218,14 +226,7 @@ def test_benchmarl_hydra_sweep_runs_every_algorithm_and_task(tmp_path):
         "algorithm=mappo,ippo",
         "task=gcm/open,gcm/randomforest",
         "experiment.max_n_frames=600",
-        "experiment.on_policy_collected_frames_per_batch=600",
-        "experiment.on_policy_n_envs_per_worker=6",
-        "experiment.on_policy_minibatch_size=300",
-        "experiment.on_policy_n_minibatch_iters=1",
-        "experiment.evaluation=false",
-        "experiment.loggers=[csv]",
-        "experiment.render=false",
-        f"experiment.save_folder={tmp_path}",
+        *_tiny_experiment(tmp_path),
         f"hydra.sweep.dir={tmp_path / 'hydra'}",
     ]
     cmd = [sys.executable, "-m", "gcm_env.benchmarl.run", *overrides]
