@@ -628,6 +628,7 @@ class GCMEval:
     weights: dict[str, np.ndarray] | None = (
         None  # gamma_a, gamma_b, beta, alpha_r (..., N, N); alpha_e (..., N, K)
     )
+    gradient: np.ndarray | None = None  # (..., N, 3) d lambda2 / d p_k, when asked for
 
 
 def cost_from_lambda2(lam: np.ndarray, params: GCMParams) -> np.ndarray:
@@ -722,12 +723,17 @@ class GCMModel:
 
     # --------------------------------------------------------------- public
 
-    def evaluate(self, q: np.ndarray, *, need_weights: bool = False) -> GCMEval:
-        """Everything the model says about configurations ``q`` (..., N, 3 or 4)."""
+    def evaluate(
+        self, q: np.ndarray, *, need_weights: bool = False, need_gradient: bool = False
+    ) -> GCMEval:
+        """Everything the model says about configurations ``q`` (..., N, 3 or 4); with
+        ``need_gradient`` also d lambda2 / d p_k (as :meth:`gradient`, from the same
+        Fiedler vectors)."""
         p, batch = self._positions(q)
         A, L, alpha, ok, in_bounds, weights = self._laplacian(p, need_weights)
         lam, cost, valid, vec = self._spectral(L, ok, True)
         n = p.shape[1]
+        grad = self._fiedler_gradient(p, vec).reshape(batch + (n, 3)) if need_gradient else None
         out = GCMEval(
             lambda2=lam.reshape(batch),
             cost=cost.reshape(batch),
@@ -736,6 +742,7 @@ class GCMModel:
             fiedler=vec.reshape(batch + (n,)),
             valid=valid.reshape(batch),
             in_bounds=in_bounds.reshape(batch),
+            gradient=grad,
         )
         if weights is not None:
             out.weights = {k: v.reshape(batch + v.shape[1:]) for k, v in weights.items()}
@@ -847,9 +854,14 @@ class GCMModel:
         p, batch = self._positions(q)
         _, L, _, ok, _, _ = self._laplacian(p)
         lam, _, _, v = self._spectral(L, ok, True)
+        return lam.reshape(batch), self._fiedler_gradient(p, v).reshape(batch + p.shape[1:])
+
+    def _fiedler_gradient(self, p: np.ndarray, fiedler: np.ndarray) -> np.ndarray:
+        """d lambda2 / d p_k (B, N, 3) at positions ``p`` (B, N, 3) with unit Fiedler
+        vectors ``fiedler`` (B, N)."""
         G = np.empty_like(p)
-        _gradient(p, np.ascontiguousarray(v), self._prm, *self._packed, G)
-        return lam.reshape(batch), G.reshape(batch + p.shape[1:])
+        _gradient(p, np.ascontiguousarray(fiedler), self._prm, *self._packed, G)
+        return G
 
     def explain_invalid(self, q: np.ndarray) -> str | None:
         """Why one configuration (N, 3 or 4) is invalid (robot, obstacle or pair), or None."""

@@ -334,6 +334,12 @@ class TaskConfig:
             (0, 1] (1 at and below ``lambda2_min``), last of the own features: unlike
             ``lambda2 / N`` it does not shrink with the fleet size (``lambda2_min / N`` is 0.02
             with 10 robots). Global knowledge like ``lambda2``, so not with ``local_only``.
+        gradient_feature: the per-robot observations gain ``lambda2_grad``, robot i's own
+            ``d lambda2 / d p_i`` times ``D / N`` (``D`` the neighbour range), clipped to the
+            unit ball (the direction kept), last of the own features: the way a robot moves to
+            raise the fleet's connectivity, as connectivity-maintenance controllers follow it
+            (a distributed power iteration estimates it from the Fiedler vector). Global
+            knowledge, so not with ``local_only``; the world then also measures the gradient.
     """
 
     w_cost: float = 1.0
@@ -353,6 +359,7 @@ class TaskConfig:
     local_only: bool = False
     near_goal_range: float = 0.0
     cost_feature: bool = False
+    gradient_feature: bool = False
 
     @classmethod
     def v1(cls, horizon: int, **overrides) -> TaskConfig:
@@ -410,7 +417,7 @@ class TaskConfig:
                 "TaskConfig.progress_scale must be 'metre' or 'start_distance', got "
                 f"{self.progress_scale!r}"
             )
-        for name in ("local_only", "cost_feature"):
+        for name in ("local_only", "cost_feature", "gradient_feature"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(
                     f"TaskConfig.{name} must be true or false, got {getattr(self, name)!r}"
@@ -420,13 +427,18 @@ class TaskConfig:
                 "TaskConfig.cost_feature is global knowledge (a function of lambda2): it cannot "
                 "be combined with local_only"
             )
+        if self.gradient_feature and self.local_only:
+            raise ValueError(
+                "TaskConfig.gradient_feature is global knowledge (the Fiedler vector's): it "
+                "cannot be combined with local_only"
+            )
         h = self.horizon
         if h is not None and (isinstance(h, bool) or int(h) != h or h < 1):
             raise ValueError(f"TaskConfig.horizon must be an integer >= 1 or None, got {h!r}")
 
 
 #: TaskConfig fields that add or drop per-robot observation features.
-OBSERVATION_OPTIONS = ("local_only", "near_goal_range", "cost_feature")
+OBSERVATION_OPTIONS = ("local_only", "near_goal_range", "cost_feature", "gradient_feature")
 
 
 def observation_options(config: TaskConfig | dict | None) -> dict[str, Any]:
@@ -446,6 +458,7 @@ def optional_own_features(config: TaskConfig | dict | None) -> tuple[tuple[str, 
         *((("lambda2", 1),) if not v["local_only"] else ()),
         *((("near_goal", 3),) if v["near_goal_range"] > 0 else ()),
         *((("gcm_cost", 1),) if v["cost_feature"] else ()),
+        *((("lambda2_grad", 3),) if v["gradient_feature"] else ()),
     )
 
 
@@ -581,8 +594,11 @@ class Task:
             start[name], col = col, col + k
         self._near_col = start.get("near_goal", -1)
         self._cost_col = start.get("gcm_cost", -1)
+        self._grad_col = start.get("lambda2_grad", -1)
         # columns between lambda2 (or alpha) and the neighbour slots
-        self._slot_gap = 3 * (self._near_col >= 0) + int(self._cost_col >= 0)
+        self._slot_gap = (
+            3 * (self._near_col >= 0) + int(self._cost_col >= 0) + 3 * (self._grad_col >= 0)
+        )
 
     # ------------------------------------------------------------------ observations
 
@@ -669,6 +685,8 @@ class Task:
                                    ``TaskConfig.near_goal_range > 0``
         ``gcm_cost``     1         ``c(lambda2) / c_max``; only with
                                    ``TaskConfig.cost_feature``
+        ``lambda2_grad`` 3         ``d lambda2 / d p_i * D / N``, clipped to the unit ball;
+                                   only with ``TaskConfig.gradient_feature``
         ``neighbours``   5(N-1)    one slot per other robot j, in index order: ``(p_j - p_i)
                                    / D`` (3), ``A_ij`` (1), mask (1); zeros with mask 0 when
                                    ``|p_j - p_i| >= D``
@@ -701,7 +719,22 @@ class Task:
             1.0 / self.c_max,
             self._cost_col,
         )
+        if self._grad_col >= 0:
+            out[:, :, self._grad_col : self._grad_col + 3] = self._gradient_feature(s)
         return out.reshape(b + (n, self.agent_obs_dim))
+
+    def _gradient_feature(self, s: WorldState) -> np.ndarray:
+        """(M, N, 3) ``d lambda2 / d p_i * D / N`` clipped to the unit ball, 0 where not finite."""
+        if s.lambda2_grad is None:
+            raise ValueError(
+                "TaskConfig.gradient_feature needs the world to measure the gradient "
+                "(World.measure_gradient = True)"
+            )
+        n = self.n_robots
+        g = s.lambda2_grad.reshape(-1, n, 3) * (self.neighbour_range / n)
+        g = np.where(np.isfinite(g), g, 0.0)
+        norm = np.linalg.norm(g, axis=-1, keepdims=True)
+        return g / np.maximum(norm, 1.0)
 
     # ------------------------------------------------------------------ reward, termination
 

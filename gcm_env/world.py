@@ -187,6 +187,8 @@ class WorldState:
         distances: (*b, N, N) ``|p_j - p_i|``, m.
         rays: (*b, N, R) range readings, m, in [0, ray_range] (obstacles and bounds walls),
             or None when the world has no ray directions.
+        lambda2_grad: (*b, N, 3) ``d lambda2 / d p_i``, 1/m, when the world's
+            ``measure_gradient`` is set (else None).
     """
 
     q: np.ndarray
@@ -203,6 +205,7 @@ class WorldState:
     offsets: np.ndarray
     distances: np.ndarray
     rays: np.ndarray | None
+    lambda2_grad: np.ndarray | None = None
 
 
 class World:
@@ -255,6 +258,8 @@ class World:
             self.ray_directions = d
         self._lo = scenario.bounds.lo
         self._hi = scenario.bounds.hi
+        # also measure d lambda2 / d p_i (WorldState.lambda2_grad): a task's observation asks
+        self.measure_gradient = False
         self._thread_min: int | None = None  # see use_threads
         self._pool: ThreadPoolExecutor | None = None
         self._pool_pid = 0
@@ -316,7 +321,7 @@ class World:
         # The obstacle queries (clearance, rays) and the GCM model are independent: with a
         # pool they run on two cores at once (their kernels release the GIL).
         geometry = pool.submit(self._geometry, pos) if pool is not None else None
-        ev = self.model.evaluate(pos)
+        ev = self.model.evaluate(pos, need_gradient=self.measure_gradient)
         near_obstacle, in_cylinder, outside = self.model.violations(pos)
         b, n = q.shape[:-2], q.shape[-2]
         offsets = np.empty(b + (n, n, 3))
@@ -338,6 +343,7 @@ class World:
             offsets=offsets,
             distances=distances,
             rays=rays,
+            lambda2_grad=ev.gradient,
         )
 
     def use_threads(self, min_robots: int = 256) -> None:

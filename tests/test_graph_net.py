@@ -180,6 +180,53 @@ def test_cost_feature_is_the_gcm_cost_over_c_max_last_of_the_own_features(near):
         GCMEnv("open", task_config={"cost_feature": True, "local_only": True})
 
 
+def test_gradient_feature_is_the_clipped_scaled_lambda2_gradient_last_of_the_own_features():
+    sc = load_scenario("open")
+    n, d = sc.n_robots, sc.gcm.D
+    q = np.array(sc.start)
+    q[0, :2] += [1.2, 0.4]  # stretch one link, so some gradients are small and some clipped
+    plain_env = GCMEnv("open", task_config={"cost_feature": True})
+    env = GCMEnv("open", task_config={"cost_feature": True, "gradient_feature": True})
+    obs = []
+    for e in (plain_env, env):
+        e.reset(seed=0)
+        e.sim.state = e.sim.world.reset(q)
+        obs.append(e.sim.task.observe_agents(e.sim.state))
+    layout = env.sim.task.agent_obs_layout
+    assert [k for k, _ in layout][-3:] == ["gcm_cost", "lambda2_grad", "neighbours"]
+    col = sum(k for _, k in layout[:-2])
+    _, grad = env.sim.world.model.gradient(q)
+    g = grad * d / n
+    norm = np.linalg.norm(g, axis=1, keepdims=True)
+    assert (norm > 0).any()
+    expect = g / np.maximum(norm, 1.0)
+    np.testing.assert_allclose(obs[1][:, col : col + 3], expect, rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(np.delete(obs[1], range(col, col + 3), axis=1), obs[0])
+    assert plain_env.sim.state.lambda2_grad is None  # measured only when a feature needs it
+    with pytest.raises(ValueError, match="gradient_feature"):
+        GCMEnv("open", task_config={"gradient_feature": True, "local_only": True})
+
+
+def test_gradient_feature_of_the_vector_env_is_each_fleets():
+    from gcm_env.envs.vector_env import GCMVectorEnv
+
+    kw = {"task_config": {"gradient_feature": True}}
+    vec = GCMVectorEnv(3, "academic", **kw)
+    vec.reset(seed=5)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        vec.step(rng.uniform(-1, 1, vec.action_space.shape).astype(np.float32))
+    agents = vec.task.observe_agents(vec._state)
+    task = vec.task
+    col = task._grad_col
+    for k in range(3):
+        q = vec._state.q[k]
+        _, grad = vec.world.model.gradient(q)
+        g = grad * task.neighbour_range / task.n_robots
+        g = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1.0)
+        np.testing.assert_allclose(agents[k][:, col : col + 3], g, rtol=1e-5, atol=1e-7)
+
+
 def test_a_robot_cannot_tell_a_far_fleet_change_without_lambda2():
     """Moving a robot that robot 0 does not sense changes lambda2 and the full observation of
     robot 0, but not its local one."""

@@ -483,9 +483,9 @@ def warm_start(net, init: str, task_config: dict | None = None) -> None:
 
     One exception: a :class:`GraphPolicy` may have more own features than the file's, when this
     run's ``task_config`` adds observation options (``TaskConfig.near_goal_range``,
-    ``cost_feature``) whose features come after all of the file's. The encoder's weights on
-    the new inputs start at zero, so the warm-started net acts exactly as the file's policy
-    until training gives them weight.
+    ``cost_feature``, ``gradient_feature``) whose features come after all of the file's. The
+    encoder's weights on the new inputs start at zero, so the warm-started net acts exactly as
+    the file's policy until training gives them weight.
     """
     import torch
 

@@ -56,6 +56,7 @@ def make_world_task(scenario: Scenario, dynamics: Any, settings: EnvSettings) ->
         ray_range=world.ray_range,
         action_dim=int(dynamics.action_dim),
     )
+    world.measure_gradient = bool(settings.task_config.gradient_feature)
     return world, task
 
 

@@ -61,7 +61,9 @@ class GCMParallelEnv(ParallelEnv):
     ``task_config={"local_only": True}`` drops the ``lambda2`` entry, and
     ``task_config={"near_goal_range": r}`` (m) adds ``near_goal`` before the neighbours: the
     goal offset ``/ r``, clipped, which still reads the last metre to the goal;
-    ``task_config={"cost_feature": True}`` adds ``gcm_cost``, ``c(lambda2) / c_max``, after it
+    ``task_config={"cost_feature": True}`` adds ``gcm_cost``, ``c(lambda2) / c_max``, after it;
+    ``task_config={"gradient_feature": True}`` adds ``lambda2_grad``, the robot's own
+    ``d lambda2 / d p_i`` scaled and clipped to the unit ball, last
     (:class:`~gcm_env.task.TaskConfig`).
 
     Neighbour slots follow the robot index order (robot i's own slot left out); a robot farther
