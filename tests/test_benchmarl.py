@@ -113,6 +113,9 @@ def test_mappo_runs_through_the_experiment_api_and_exports_for_gcm_evaluate(tmp_
     a = torch.load(tmp_path / "mappo_open" / "policy.pt", weights_only=False)["state_dict"]
     b = torch.load(tmp_path / "again" / "policy.pt", weights_only=False)["state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
+    # the export names the env kwargs it was trained with (gcm evaluate checks the options)
+    meta = torch.load(tmp_path / "again" / "policy.pt", weights_only=False)["meta"]
+    assert meta["env_kwargs"]["task_config"] == {"terminate_on_low_lambda2": True}
     from train.marl import build_experiment
 
     exp = build_experiment(dataclasses.replace(again, out=str(tmp_path / "built")))

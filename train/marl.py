@@ -345,6 +345,8 @@ def train_one(args: Args) -> dict:
         net = export_actor(experiment)
         meta = {"view": "per_robot", "method": args.algorithm.lower(), "command": command_line()}
         meta["exported"] = {"which": args.export, **(exported or {})}
+        # the observation options the actor was trained with: gcm evaluate refuses other ones
+        meta["env_kwargs"] = experiment.task.config.get("env_kwargs", {})
         save_policy_file(out / "policy.pt", net, {**meta, "task": args.task})
         result["policy"] = str(out / "policy.pt")
     write_json(out / "result.json", result)
