@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -129,6 +130,24 @@ def test_saved_policy_refuses_an_env_with_another_sensor(tmp_path, view):
     assert evaluate(policy, "gcm_env/Academic-v1", [1], {"max_episode_steps": 3})["episodes"]
     with pytest.raises(ValueError, match=r"reads \d+ observation features .*rays='ring'.*trained"):
         evaluate(policy, "gcm_env/Academic-v1", [1], {"task_config": {"rays": "ring"}})
+
+
+def test_saved_marl_actor_refuses_an_env_with_other_observation_features(tmp_path):
+    """train/marl.py's export (one MLP over a robot's whole observation) names the length it
+    reads and the env kwargs it was trained with, instead of failing inside its forward."""
+    pytest.importorskip("torch")
+    from baselines.data.evaluate import SavedPolicy
+    from baselines.policies.policy_nets import TanhMLP, save_policy_file
+
+    kwargs = {"task_config": {"gradient_feature": True}}
+    env = gym.make("gcm_env/Academic-v1", **kwargs)
+    dim = env.unwrapped.sim.task.agent_obs_dim
+    meta = {"view": "per_robot", "env_kwargs": kwargs}
+    save_policy_file(tmp_path / "policy.pt", TanhMLP(dim, 4, (8,)), meta)
+    policy = SavedPolicy(tmp_path)
+    assert evaluate(policy, "gcm_env/Academic-v1", [1], {"max_episode_steps": 3, **kwargs})
+    with pytest.raises(ValueError, match=rf"reads {dim} observation features .*gradient_feature"):
+        evaluate(policy, "gcm_env/Academic-v1", [1])
 
 
 def test_not_a_policy_file(tmp_path):

@@ -117,11 +117,14 @@ class SavedPolicy:
 
         self._sim = sim = env.unwrapped.sim
         task = sim.task
+        config = self.meta["config"]
         if self.view == "central":
-            want, got = self.meta["config"].get("obs_dim"), task.obs_dim
-        else:
-            want = self.meta["config"].get("own_dim")
-            got = task.agent_obs_dim - NEIGHBOUR_SLOT * (task.n_robots - 1)  # its own features
+            want, got = config.get("obs_dim"), task.obs_dim
+        elif "own_dim" in config:  # a per-robot or graph net: its own features, then slots
+            want = config["own_dim"]
+            got = task.agent_obs_dim - NEIGHBOUR_SLOT * (task.n_robots - 1)
+        else:  # one MLP over a robot's whole observation (train/marl.py's export)
+            want, got = config.get("obs_dim"), task.agent_obs_dim
         if want is not None and want != got:
             trained = self.meta.get("env_kwargs")
             hint = f"; it was trained with env kwargs {trained}" if trained else ""
