@@ -22,10 +22,6 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   ``--dagger-unsafe-copies 4``), and ``graph-unsafe4+brake``;
 * ``graph-escape3``: ``models/graph_bc_randomforest_escape3`` (``graph-near`` continued with the
   ``predictive-escape`` teacher at 3 robots), and ``graph-escape3+brake``;
-* ``graph-grad`` and ``graph-grad-escape3``: ``models/graph_bc_randomforest_grad`` and
-  ``..._grad_escape3`` (``graph-near`` continued with ``task_config.gradient_feature``, each
-  robot's own ``d lambda2 / d p_i``, by the ``graph-near2`` and ``graph-escape3`` recipes), and
-  their ``+brake`` rows;
 * ``local``: ``models/graph_bc_randomforest_local_detour`` (the fully local variant, trained and run
   with ``task_config.local_only``), and ``local+shield``: the same behind the shield (the shield
   itself reads the true state, as it does for ``graph+shield``);
@@ -73,8 +69,6 @@ NEAR = "models/graph_bc_randomforest_near"
 NEAR2 = "models/graph_bc_randomforest_near2"
 UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
 ESCAPE3 = "models/graph_bc_randomforest_escape3"
-GRAD = "models/graph_bc_randomforest_grad"
-GRAD_ESCAPE3 = "models/graph_bc_randomforest_grad_escape3"
 #: row name -> (policy spec, shield: False, or the :class:`~baselines.policies.shield.Shield`'s
 #: mode, "hold" or "brake")
 ROWS: dict[str, tuple[str, bool | str]] = {
@@ -95,10 +89,6 @@ ROWS: dict[str, tuple[str, bool | str]] = {
     "graph-unsafe4+brake": (UNSAFE4, "brake"),
     "graph-escape3": (ESCAPE3, False),
     "graph-escape3+brake": (ESCAPE3, "brake"),
-    "graph-grad": (GRAD, False),
-    "graph-grad+brake": (GRAD, "brake"),
-    "graph-grad-escape3": (GRAD_ESCAPE3, False),
-    "graph-grad-escape3+brake": (GRAD_ESCAPE3, "brake"),
     "local": (LOCAL, False),
     "local+shield": (LOCAL, "hold"),
     "local+brake": (LOCAL, "brake"),
