@@ -52,6 +52,25 @@ def test_specs_pass_torchrl_check_and_have_the_marl_layout():
         assert env.done_spec["agents", key].shape == (3, 4, 1)
 
 
+@pytest.mark.parametrize("env_id", ["gcm_env/Academic-v1", "gcm_env/RandomForest-v1"])
+def test_observation_options_reach_the_torchrl_specs_and_observations(env_id):
+    """task_config's observation options (here the lambda2 gradient) widen the per-robot
+    observation on both fleet paths (native and sync) and leave the other columns as they are."""
+    plain = gcm_env.torchrl_env(env_id, 2, seed=0)
+    env = gcm_env.torchrl_env(env_id, 2, seed=0, task_config={"gradient_feature": True})
+    check_env_specs(env)
+    width = plain.observation_spec["agents", "observation"].shape[-1]
+    assert env.observation_spec["agents", "observation"].shape[-1] == width + 3
+    action = plain.action_spec.zero()
+    for a, b in ((plain.reset(), env.reset()), (plain.step(action), env.step(action.clone()))):
+        if "next" in a.keys():
+            a, b = a["next"], b["next"]
+        x, y = a["agents", "observation"].numpy(), b["agents", "observation"].numpy()
+        n = len(env.group_map["agents"])
+        col = width - 5 * (n - 1)  # the gradient's three columns sit before the neighbour slots
+        np.testing.assert_array_equal(np.delete(y, range(col, col + 3), axis=-1), x)
+
+
 def test_seeding_is_deterministic():
     acts = _actions(14, 2, 4)
     runs = []
