@@ -422,16 +422,15 @@ class TaskConfig:
                 raise ValueError(
                     f"TaskConfig.{name} must be true or false, got {getattr(self, name)!r}"
                 )
-        if self.cost_feature and self.local_only:
-            raise ValueError(
-                "TaskConfig.cost_feature is global knowledge (a function of lambda2): it cannot "
-                "be combined with local_only"
-            )
-        if self.gradient_feature and self.local_only:
-            raise ValueError(
-                "TaskConfig.gradient_feature is global knowledge (the Fiedler vector's): it "
-                "cannot be combined with local_only"
-            )
+        for name, source in (
+            ("cost_feature", "a function of lambda2"),
+            ("gradient_feature", "the Fiedler vector's"),
+        ):
+            if getattr(self, name) and self.local_only:
+                raise ValueError(
+                    f"TaskConfig.{name} is global knowledge ({source}): it cannot be combined "
+                    "with local_only"
+                )
         h = self.horizon
         if h is not None and (isinstance(h, bool) or int(h) != h or h < 1):
             raise ValueError(f"TaskConfig.horizon must be an integer >= 1 or None, got {h!r}")
@@ -596,9 +595,7 @@ class Task:
         self._cost_col = start.get("gcm_cost", -1)
         self._grad_col = start.get("lambda2_grad", -1)
         # columns between lambda2 (or alpha) and the neighbour slots
-        self._slot_gap = (
-            3 * (self._near_col >= 0) + int(self._cost_col >= 0) + 3 * (self._grad_col >= 0)
-        )
+        self._slot_gap = sum(k for name, k in optional_own_features(cfg) if name != "lambda2")
 
     # ------------------------------------------------------------------ observations
 

@@ -159,16 +159,30 @@ def test_near_goal_range_adds_the_goal_offset_in_metres(local_only):
         GCMEnv("open", task_config={"near_goal_range": -1.0})
 
 
+def _observed_at(q: np.ndarray, *task_configs: dict) -> tuple[list[GCMEnv], list[np.ndarray]]:
+    """One Open env per task config, each placed at configuration ``q``, and their per-robot
+    observations there."""
+    envs, obs = [], []
+    for cfg in task_configs:
+        e = GCMEnv("open", task_config=cfg)
+        e.reset(seed=0)
+        e.sim.state = e.sim.world.reset(q)
+        envs.append(e)
+        obs.append(e.sim.task.observe_agents(e.sim.state))
+    return envs, obs
+
+
+def _clipped_gradient(grad: np.ndarray, d: float, n: int) -> np.ndarray:
+    """The gradient feature's definition: ``grad * D / N`` clipped to the unit ball."""
+    g = grad * d / n
+    return g / np.maximum(np.linalg.norm(g, axis=-1, keepdims=True), 1.0)
+
+
 @pytest.mark.parametrize("near", [0.0, 1.0])
 def test_cost_feature_is_the_gcm_cost_over_c_max_last_of_the_own_features(near):
     q = np.array(load_scenario("open").start)
-    plain_env = GCMEnv("open", task_config={"near_goal_range": near})
-    env = GCMEnv("open", task_config={"near_goal_range": near, "cost_feature": True})
-    obs = []
-    for e in (plain_env, env):
-        e.reset(seed=0)
-        e.sim.state = e.sim.world.reset(q)
-        obs.append(e.sim.task.observe_agents(e.sim.state))
+    base = {"near_goal_range": near}
+    (_, env), obs = _observed_at(q, base, {**base, "cost_feature": True})
     layout = env.sim.task.agent_obs_layout
     assert [k for k, _ in layout][-2:] == ["gcm_cost", "neighbours"]
     col = sum(k for _, k in layout[:-2])
@@ -185,21 +199,14 @@ def test_gradient_feature_is_the_clipped_scaled_lambda2_gradient_last_of_the_own
     n, d = sc.n_robots, sc.gcm.D
     q = np.array(sc.start)
     q[0, :2] += [1.2, 0.4]  # stretch one link, so some gradients are small and some clipped
-    plain_env = GCMEnv("open", task_config={"cost_feature": True})
-    env = GCMEnv("open", task_config={"cost_feature": True, "gradient_feature": True})
-    obs = []
-    for e in (plain_env, env):
-        e.reset(seed=0)
-        e.sim.state = e.sim.world.reset(q)
-        obs.append(e.sim.task.observe_agents(e.sim.state))
+    base = {"cost_feature": True}
+    (plain_env, env), obs = _observed_at(q, base, {**base, "gradient_feature": True})
     layout = env.sim.task.agent_obs_layout
     assert [k for k, _ in layout][-3:] == ["gcm_cost", "lambda2_grad", "neighbours"]
     col = sum(k for _, k in layout[:-2])
     _, grad = env.sim.world.model.gradient(q)
-    g = grad * d / n
-    norm = np.linalg.norm(g, axis=1, keepdims=True)
-    assert (norm > 0).any()
-    expect = g / np.maximum(norm, 1.0)
+    assert (np.linalg.norm(grad * d / n, axis=1) > 0).any()
+    expect = _clipped_gradient(grad, d, n)
     np.testing.assert_allclose(obs[1][:, col : col + 3], expect, rtol=1e-5, atol=1e-7)
     np.testing.assert_array_equal(np.delete(obs[1], range(col, col + 3), axis=1), obs[0])
     assert plain_env.sim.state.lambda2_grad is None  # measured only when a feature needs it
@@ -222,8 +229,7 @@ def test_gradient_feature_of_the_vector_env_is_each_fleets():
     for k in range(3):
         q = vec._state.q[k]
         _, grad = vec.world.model.gradient(q)
-        g = grad * task.neighbour_range / task.n_robots
-        g = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1.0)
+        g = _clipped_gradient(grad, task.neighbour_range, task.n_robots)
         np.testing.assert_allclose(agents[k][:, col : col + 3], g, rtol=1e-5, atol=1e-7)
 
 
