@@ -27,7 +27,11 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   itself reads the true state, as it does for ``graph+shield``);
 * ``graph+brake``, ``graph-near+brake``, ``local+brake``: the same policies behind the shield's
   ``"brake"`` check (the action for one step, then braking to a stop) instead of its default
-  ``"hold"`` (the action held for 8 steps).
+  ``"hold"`` (the action held for 8 steps);
+* ``graph-near+dither``, ``graph-near2+dither`` and their ``+brake`` rows: the policy with
+  random pushes on the robots that have stalled (:class:`~baselines.policies.dither.StallDither`,
+  standard deviation :data:`DITHER`), alone and behind the ``"brake"`` shield, which checks the
+  pushed command; the table gives the share of steps with a push.
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -55,7 +59,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
 
@@ -69,34 +73,50 @@ NEAR = "models/graph_bc_randomforest_near"
 NEAR2 = "models/graph_bc_randomforest_near2"
 UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
 ESCAPE3 = "models/graph_bc_randomforest_escape3"
-#: row name -> (policy spec, shield: False, or the :class:`~baselines.policies.shield.Shield`'s
-#: mode, "hold" or "brake")
-ROWS: dict[str, tuple[str, bool | str]] = {
-    "expert": ("expert", False),
-    "teacher": ("predictive-field", False),
-    "teacher-escape": ("predictive-escape", False),
-    "deepsets": ("models/bc_mpc_per_robot_randomforest_ring_r16", False),
-    "graph": (GRAPH, False),
-    "graph+shield": (GRAPH, "hold"),
-    "graph+brake": (GRAPH, "brake"),
-    "graph-near": (NEAR, False),
-    "graph-near+shield": (NEAR, "hold"),
-    "graph-near+brake": (NEAR, "brake"),
-    "graph-near2": (NEAR2, False),
-    "graph-near2+shield": (NEAR2, "hold"),
-    "graph-near2+brake": (NEAR2, "brake"),
-    "graph-unsafe4": (UNSAFE4, False),
-    "graph-unsafe4+brake": (UNSAFE4, "brake"),
-    "graph-escape3": (ESCAPE3, False),
-    "graph-escape3+brake": (ESCAPE3, "brake"),
-    "local": (LOCAL, False),
-    "local+shield": (LOCAL, "hold"),
-    "local+brake": (LOCAL, "brake"),
+#: The stalled robots' push of the ``+dither`` rows (its standard deviation; the
+#: :class:`~baselines.policies.dither.StallDither` defaults otherwise).
+DITHER = 0.2
+
+
+class Row(NamedTuple):
+    """One row of the table: the policy, the shield's check (False: none; ``"hold"`` or
+    ``"brake"``) and the stalled robots' push (None: none; a standard deviation)."""
+
+    spec: str
+    shield: bool | str = False
+    dither: float | None = None
+
+
+ROWS: dict[str, Row] = {
+    "expert": Row("expert", False),
+    "teacher": Row("predictive-field", False),
+    "teacher-escape": Row("predictive-escape", False),
+    "deepsets": Row("models/bc_mpc_per_robot_randomforest_ring_r16", False),
+    "graph": Row(GRAPH, False),
+    "graph+shield": Row(GRAPH, "hold"),
+    "graph+brake": Row(GRAPH, "brake"),
+    "graph-near": Row(NEAR, False),
+    "graph-near+shield": Row(NEAR, "hold"),
+    "graph-near+dither": Row(NEAR, False, DITHER),
+    "graph-near+brake": Row(NEAR, "brake"),
+    "graph-near+dither+brake": Row(NEAR, "brake", DITHER),
+    "graph-near2": Row(NEAR2, False),
+    "graph-near2+shield": Row(NEAR2, "hold"),
+    "graph-near2+dither": Row(NEAR2, False, DITHER),
+    "graph-near2+brake": Row(NEAR2, "brake"),
+    "graph-near2+dither+brake": Row(NEAR2, "brake", DITHER),
+    "graph-unsafe4": Row(UNSAFE4, False),
+    "graph-unsafe4+brake": Row(UNSAFE4, "brake"),
+    "graph-escape3": Row(ESCAPE3, False),
+    "graph-escape3+brake": Row(ESCAPE3, "brake"),
+    "local": Row(LOCAL, False),
+    "local+shield": Row(LOCAL, "hold"),
+    "local+brake": Row(LOCAL, "brake"),
 }
 
 
-def parse_overrides(items: list[str]) -> dict[str, tuple[str, bool | str]]:
-    """The rows with ``--policy ROW=SPEC`` applied (the row keeps its shield setting)."""
+def parse_overrides(items: list[str]) -> dict[str, Row]:
+    """The rows with ``--policy ROW=SPEC`` applied (the row keeps its shield and dither)."""
     rows = dict(ROWS)
     for item in items:
         name, sep, spec = item.partition("=")
@@ -105,7 +125,7 @@ def parse_overrides(items: list[str]) -> dict[str, tuple[str, bool | str]]:
                 f"learning_tables: --policy must be ROW=SPEC with ROW one of {list(ROWS)}, "
                 f"got {item!r}"
             )
-        rows[name] = (spec, ROWS[name][1])
+        rows[name] = ROWS[name]._replace(spec=spec)
     return rows
 
 
@@ -171,7 +191,7 @@ def run_row(
     fallback: dict,
     cached: bool = False,
     env_id: str = ENV_ID,
-    rows: dict[str, tuple[str, bool | str]] | None = None,
+    rows: dict[str, Row] | None = None,
 ) -> dict | None:
     """The evaluation document of one row and fleet size (from ``out`` if already there for the
     same seeds and policy; with ``cached``, None when it is not). ``n`` None: ``env_id``'s own
@@ -179,12 +199,13 @@ def run_row(
     from baselines.data.evaluate import evaluate
     from baselines.policies.controllers import CONTROLLERS
 
-    spec, shield = (rows or ROWS)[name]
+    spec, shield, dither = (rows or ROWS)[name]
     folder = out / (f"n{n}" if n is not None else env_id.split("/")[-1])
     path = folder / f"{name.replace('+', '_')}.json"
     if path.is_file():
         doc = json.loads(path.read_text())
         same = doc.get("spec") == spec and _shield_of(doc) == shield
+        same = same and doc.get("dither") == dither
         if same and [r["seed"] for r in doc["episodes"]] == seeds:
             return doc
     if cached:
@@ -194,8 +215,9 @@ def run_row(
         print(f"learning_tables: {spec} is missing, row {name!r} left out", file=sys.stderr)
         return None
     kwargs = env_kwargs_for(spec, n, fallback)
-    doc = evaluate(spec if named else str(_path(spec)), env_id, seeds, kwargs, shield=shield)
-    doc["row"], doc["spec"], doc["shield"] = name, spec, shield
+    policy = spec if named else str(_path(spec))
+    doc = evaluate(policy, env_id, seeds, kwargs, shield=shield, dither=dither)
+    doc["row"], doc["spec"], doc["shield"], doc["dither"] = name, spec, shield, dither
     write_json(path, doc)
     return doc
 
@@ -226,11 +248,11 @@ def table(n: int | str, docs: dict[str, dict]) -> str:
         title,
         "",
         "| policy | episodes | success [95 % CI] | violations (by cause) | shield acts, % of "
-        "steps | compute / episode, ms (median) | of the expert's |",
-        "|---|---|---|---|---|---|---|",
+        "steps | pushes, % of steps | compute / episode, ms (median) | of the expert's |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     if not docs:
-        lines.append("| (no row evaluated at this size) | | | | | | |")
+        lines.append("| (no row evaluated at this size) | | | | | | | |")
     for name, doc in docs.items():
         s = doc["summary"]
         lo, hi = s["success_ci95"]
@@ -239,11 +261,13 @@ def table(n: int | str, docs: dict[str, dict]) -> str:
         share = "-"
         if expert_ms and ms > 0 and name != "expert":  # 1/k when cheaper, k x when dearer
             share = f"1/{expert_ms / ms:.0f}" if ms <= expert_ms else f"{ms / expert_ms:.1f} x"
-        shield = f"{100 * s['shield_rate']:.1f}" if "shield_rate" in s else "-"
+        shield, pushes = (
+            f"{100 * s[key]:.1f}" if key in s else "-" for key in ("shield_rate", "dither_rate")
+        )
         lines.append(
             f"| {name} (`{doc['spec']}`) | {s['episodes']} | {_pct(s['success_rate'])} "
             f"[{_pct(lo)}, {_pct(hi)}] | {_pct(s['violation_rate'])} ({causes}) | {shield} "
-            f"| {ms:.1f} | {share} |"
+            f"| {pushes} | {ms:.1f} | {share} |"
         )
     return "\n".join(lines)
 

@@ -92,6 +92,25 @@ def test_a_cached_result_behind_another_shield_is_not_this_rows(tmp_path):
     assert lt._shield_of(hold) == "hold" and lt._shield_of(_doc(seeds, 0.5, 0.1)) is False
 
 
+def test_a_cached_result_without_the_push_is_not_a_dither_rows(tmp_path):
+    """A "+dither+brake" row reads only a result evaluated with its push; the table gives the
+    share of steps with a push."""
+    seeds = [1]
+    (tmp_path / "n4").mkdir()
+    plain = {**_doc(seeds, 0.9, 0.02, 0.05, row="graph-near+dither+brake"), "shield": "brake"}
+    path = tmp_path / "n4" / "graph-near_dither_brake.json"
+    path.write_text(json.dumps(plain))
+    argv = ["--seeds", "1", "--sizes", "4", "--out", str(tmp_path), "--cached"]
+    lt.main([*argv, "--rows", "graph-near+dither+brake"])
+    assert "| graph-near+dither+brake (" not in (tmp_path / "table.md").read_text()
+    pushed = {**plain, "dither": lt.DITHER}
+    pushed["summary"] = {**plain["summary"], "dither_rate": 0.125}
+    path.write_text(json.dumps(pushed))
+    lt.main([*argv, "--rows", "graph-near+dither+brake"])
+    (line,) = [x for x in (tmp_path / "table.md").read_text().splitlines() if "dither+brake (" in x]
+    assert "| 5.0 | 12.5 |" in line
+
+
 @pytest.mark.parametrize("bad", ["graph", "nosuchrow=models/x", "graph="])
 def test_a_malformed_policy_override_names_itself(bad):
     with pytest.raises(SystemExit, match="--policy must be ROW=SPEC"):

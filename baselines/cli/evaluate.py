@@ -1,8 +1,8 @@
 """``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.data.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
-  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [-q]``. POLICY is ``expert``, a
-  controller (``go-to-goal``, ``gradient``, ``potential-field``, ``predictive-field``,
+  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [--dither SIGMA] [-q]``. POLICY is
+  ``expert``, a controller (``go-to-goal``, ``gradient``, ``potential-field``, ``predictive-field``,
   ``predictive-detour``) or a policy saved by ``train/`` (``models/NAME`` or its
   ``policy.pt``). ``--seeds`` takes ``A-B`` (inclusive), a comma list, or both
   (``1,5,10-19``). ``--env-kwarg`` values are read as YAML (``start_noise=0.1``,
@@ -12,7 +12,10 @@
   ``--shield`` wraps POLICY in the safety filter (:mod:`baselines.policies.shield`): each row
   gains ``shield_interventions``, the summary ``shield_rate`` (replaced steps / all steps);
   ``--shield-mode brake`` (implies ``--shield``) checks the action for one step and then
-  braking to a stop instead of the action held for 8 steps.
+  braking to a stop instead of the action held for 8 steps. ``--dither SIGMA`` adds random
+  pushes of that standard deviation to the robots that have stalled
+  (:mod:`baselines.policies.dither`; the shield, if any, checks the pushed command): rows gain
+  ``dither_steps``, the summary ``dither_rate``.
   Exit 0 on success, 2 on bad input.
 """
 
@@ -90,8 +93,26 @@ def add_evaluate_command(sub: Any) -> None:
         help="the shield's check (implies --shield): hold (the action held for 8 steps, the "
         "default) or brake (the action for one step, then braking to a stop)",
     )
+    p.add_argument(
+        "--dither",
+        type=_positive_float,
+        default=None,
+        metavar="SIGMA",
+        help="push each robot that has stalled (its goal distance down by less than 0.3 m in "
+        "100 steps) by Gaussian noise of this standard deviation (e.g. 0.2); reports how often",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
 
 
 def _progress(total: int, quiet: bool):
@@ -116,21 +137,20 @@ def record_video(
     seed: int,
     out: str,
     shield: bool | str = False,
+    dither: float | None = None,
 ) -> None:
-    """Render one episode of the policy (shielded if ``shield``, as ``evaluate``'s) to ``out``
-    (mp4 through moviepy), atomically."""
+    """Render one episode of the policy (shielded if ``shield``, pushed if ``dither``, as
+    ``evaluate``'s) to ``out`` (mp4 through moviepy), atomically."""
     import gymnasium as gym
 
-    from baselines.data.evaluate import make_policy
+    from baselines.data.evaluate import make_policy, wrapped
 
     try:
         from moviepy import ImageSequenceClip
     except ImportError:
         raise ValueError("--video needs moviepy (pip install moviepy, in the dev extra)") from None
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
-    from baselines.policies.shield import shielded
-
-    policy = shielded(make_policy(policy_spec), shield)
+    policy = wrapped(make_policy(policy_spec), shield, dither)
     obs, _ = env.reset(seed=seed)
     policy.reset(env, seed)
     frames, done = [env.render()], False
@@ -163,7 +183,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     update, close = _progress(len(args.seeds), args.quiet)
     try:
         result = evaluate(
-            policy, args.env, args.seeds, env_kwargs, on_episode=update, shield=shield
+            policy,
+            args.env,
+            args.seeds,
+            env_kwargs,
+            on_episode=update,
+            shield=shield,
+            dither=args.dither,
         )
     finally:
         close()
@@ -176,9 +202,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"min {s['min_lambda2']:.3f}, steps {s['mean_steps']:.0f}, "
         f"return {s['mean_return']:.1f}, compute {s['compute_s_per_episode']:.4f} s/episode"
         + (f", shield replaced {s['shield_rate']:.1%} of steps" if "shield_rate" in s else "")
+        + (f", pushes in {s['dither_rate']:.1%} of steps" if "dither_rate" in s else "")
     )
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(json_safe(result), indent=1) + "\n")
     if args.video is not None:
-        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video, shield)
+        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video, shield, args.dither)
     return 0

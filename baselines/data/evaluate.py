@@ -46,6 +46,7 @@ __all__ = [
     "run_episode",
     "summarise",
     "wilson_interval",
+    "wrapped",
 ]
 
 #: Every seed a training script, a demonstration dataset or a training env uses is below this.
@@ -160,6 +161,17 @@ class SavedPolicy:
         return a.reshape(-1)
 
 
+def wrapped(policy: Policy, shield: bool | str | None, dither: float | None = None) -> Policy:
+    """``policy`` with stalled robots' pushes (``dither``: their standard deviation; None or 0:
+    none), then behind the shield (``shield``: see :func:`baselines.policies.shield.shielded`)."""
+    from baselines.policies.dither import StallDither
+    from baselines.policies.shield import shielded
+
+    if dither:
+        policy = StallDither(policy, sigma=float(dither))
+    return shielded(policy, shield)
+
+
 def make_policy(spec: str | Policy) -> Policy:
     """A policy from a name (``expert`` or one of
     :data:`baselines.policies.controllers.CONTROLLERS`) or a saved policy path."""
@@ -229,7 +241,21 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
     }
     if isinstance(policy, Shield):
         row["shield_interventions"] = int(policy.interventions)
+    dither = _dither_of(policy)
+    if dither is not None:
+        row["dither_steps"] = int(dither.dither_steps)
     return row
+
+
+def _dither_of(policy: Policy) -> Any:
+    """The :class:`~baselines.policies.dither.StallDither` in ``policy`` (itself or the policy
+    behind its shield), or None."""
+    from baselines.policies.dither import StallDither
+
+    for p in (policy, getattr(policy, "policy", None)):
+        if isinstance(p, StallDither):
+            return p
+    return None
 
 
 def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -263,15 +289,25 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         steps = sum(int(r["steps"]) for r in rows)
         replaced = sum(int(r["shield_interventions"]) for r in rows)
         summary["shield_rate"] = replaced / steps if steps else 0.0
+    if all("dither_steps" in r for r in rows):
+        steps = sum(int(r["steps"]) for r in rows)
+        pushed = sum(int(r["dither_steps"]) for r in rows)
+        summary["dither_rate"] = pushed / steps if steps else 0.0
     return summary
 
 
 def _policy_name(spec: str | Policy, policy: Policy) -> str:
-    """The name of the result: the spec as given, ``+ shield`` when shielded."""
+    """The name of the result: the spec as given, ``+ dither(sigma)`` when dithered, ``+
+    shield`` when shielded."""
     from baselines.policies.shield import Shield
 
     if isinstance(spec, str):
-        return spec + (policy.suffix if isinstance(policy, Shield) else "")
+        dither = _dither_of(policy)
+        return (
+            spec
+            + (f" + dither({dither.sigma:g})" if dither is not None else "")
+            + (policy.suffix if isinstance(policy, Shield) else "")
+        )
     return getattr(policy, "name", type(policy).__name__)
 
 
@@ -283,10 +319,13 @@ def evaluate(
     *,
     on_episode: Callable[[dict[str, Any]], None] | None = None,
     shield: bool | str = False,
+    dither: float | None = None,
 ) -> dict[str, Any]:
     """Run ``policy`` for one episode per seed on ``gymnasium.make(env_id, **env_kwargs)``
     (behind the :class:`~baselines.policies.shield.Shield` when ``shield``: ``True`` or
-    ``"hold"``, or ``"brake"`` for its braking check).
+    ``"hold"``, or ``"brake"`` for its braking check; with ``dither`` (a standard deviation),
+    stalled robots get random pushes, :class:`~baselines.policies.dither.StallDither`, which
+    the shield then checks).
 
     Returns:
         ``{"policy", "env_id", "env_kwargs", "episodes": [row, ...], "summary": {...}}`` with
@@ -295,9 +334,7 @@ def evaluate(
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("no seeds to evaluate")
-    from baselines.policies.shield import shielded
-
-    pol = shielded(make_policy(policy), shield)
+    pol = wrapped(make_policy(policy), shield, dither)
     try:
         env = gym.make(env_id, **dict(env_kwargs or {}))
     except (gym.error.Error, TypeError) as e:

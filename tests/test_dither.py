@@ -1,0 +1,121 @@
+"""The stalled robots' push: none while robots make progress or wait at their goal, seeded
+pushes once they stall, `evaluate(..., dither=)` and `gcm evaluate --dither`."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from baselines.cli import main
+from baselines.data.evaluate import evaluate
+from baselines.policies.controllers import GoToGoal
+from baselines.policies.dither import StallDither
+from baselines.policies.shield import Shield
+from gcm_env.scenario import scenario_from_dict
+
+#: Robot 0 starts on its goal; robot 1 starts 2.7 m from its own.
+OPEN = {
+    "name": "open",
+    "bounds": {"min": [0, 0, 0], "max": [12, 7, 3]},
+    "obstacles": [],
+    "fleet": {
+        "start": [[2, 2, 1.5, 0], [1, 4, 1.5, 0]],
+        "goal": [[2, 2, 1.5, 0], [3.5, 3, 1.5, 0]],
+    },
+}
+
+
+class Still:
+    """Every robot commands zero: a fleet stalled from the first step."""
+
+    name = "still"
+
+    def reset(self, env, seed=None):
+        self._size = env.action_space.shape[0]
+
+    def act(self, obs):
+        return np.zeros(self._size, dtype=np.float32)
+
+
+def _env(steps=60):
+    return gym.make("gcm_env/GCM-v1", scenario=scenario_from_dict(OPEN), max_episode_steps=steps)
+
+
+def _actions(env, policy, seed=0):
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env, seed)
+    done, actions = False, []
+    while not done:
+        actions.append(policy.act(obs))
+        obs, _, terminated, truncated, _ = env.step(actions[-1])
+        done = terminated or truncated
+    return np.array(actions)
+
+
+def test_robots_making_progress_are_not_pushed():
+    env = _env(40)
+    plain = _actions(env, GoToGoal())
+    dithered = StallDither(GoToGoal(), window=10, distance=0.05)
+    np.testing.assert_array_equal(_actions(env, dithered), plain)
+    assert dithered.dither_steps == 0 and dithered.steps == len(plain)
+
+
+def test_stalled_robots_are_pushed_from_the_window_on_but_not_one_at_its_goal():
+    env = _env(60)
+    policy = StallDither(Still(), sigma=0.5, window=10, distance=0.1)
+    actions = _actions(env, policy).reshape(60, 2, -1)
+    # the first `window` steps have no history to judge by; robot 0 waits on its goal
+    assert not actions[:10].any() and not actions[:, 0].any()
+    # robot 1 moves under the pushes and, while it still makes progress, may go unpushed
+    assert actions[10, 1].any() and 0 < policy.dither_steps <= 50
+    assert np.abs(actions).max() <= 1.0 and actions.dtype == np.float32
+    # the same seed gives the same pushes, another seed others
+    np.testing.assert_array_equal(_actions(env, policy).reshape(60, 2, -1), actions)
+    assert not np.array_equal(_actions(env, policy, seed=1).reshape(60, 2, -1), actions)
+
+
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [({"sigma": 0.0}, "sigma"), ({"sigma": float("nan")}, "sigma"), ({"window": 2.5}, "window"),
+     ({"window": 0}, "window"), ({"distance": -1.0}, "distance")],
+)  # fmt: skip
+def test_bad_settings_are_refused(kwargs, key):
+    with pytest.raises(ValueError, match=f"StallDither: {key} must be"):
+        StallDither(Still(), **kwargs)
+
+
+def test_evaluate_counts_pushes_alone_and_behind_the_shield():
+    kwargs = {"scenario": scenario_from_dict(OPEN), "max_episode_steps": 130}
+    doc = evaluate(Still(), "gcm_env/GCM-v1", [0, 1], kwargs, dither=0.3)
+    rows, summary = doc["episodes"], doc["summary"]
+    assert all(0 < r["dither_steps"] <= 30 for r in rows)  # the default window: 100 steps
+    assert summary["dither_rate"] == sum(r["dither_steps"] for r in rows) / 260
+    behind = evaluate(Still(), "gcm_env/GCM-v1", [0], kwargs, dither=0.3, shield="brake")
+    assert "dither_steps" in behind["episodes"][0] and "shield_rate" in behind["summary"]
+    assert "shield_interventions" in behind["episodes"][0]
+    plain = evaluate(Still(), "gcm_env/GCM-v1", [0], kwargs)
+    assert "dither_steps" not in plain["episodes"][0] and "dither_rate" not in plain["summary"]
+
+
+def test_the_shield_checks_the_pushed_command():
+    env = _env(30)
+    shield = Shield(StallDither(Still(), sigma=0.5, window=5), mode="brake")
+    _actions(env, shield)
+    assert shield.policy.dither_steps > 0 and shield.steps == 30
+
+
+def test_cli_dither(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    code = main(
+        ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0", "--dither",
+         "0.2", "--env-kwarg", "max_episode_steps=20", "--json", str(out), "-q"]
+    )  # fmt: skip
+    assert code == 0 and "pushes in" in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    assert doc["policy"] == "go-to-goal + dither(0.2)" and "dither_rate" in doc["summary"]
+    bad = ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0", "--dither", "-1"]
+    assert main(bad) == 2
+    assert "expected a finite number > 0, got '-1'" in capsys.readouterr().err
