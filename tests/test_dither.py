@@ -119,3 +119,19 @@ def test_cli_dither(tmp_path, capsys):
     bad = ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0", "--dither", "-1"]
     assert main(bad) == 2
     assert "expected a finite number > 0, got '-1'" in capsys.readouterr().err
+
+
+def test_the_pushes_take_the_graph_policy_out_of_a_standstill():
+    """Validation map 1500012 at 3 robots: `graph-near` behind `brake` stands still until the
+    time limit; with the pushes it reaches the goal (in 594 steps), with no violation."""
+    kwargs = {
+        "start_noise": 0.1,
+        "task_config": {"rays": "ring", "near_goal_range": 1.0},
+        "generator_kwargs": {"n_robots": 3},
+        "max_episode_steps": 700,
+    }
+    policy, env_id = "models/graph_bc_randomforest_near", "gcm_env/RandomForest-v1"
+    (still,) = evaluate(policy, env_id, [1500012], kwargs, shield="brake")["episodes"]
+    (pushed,) = evaluate(policy, env_id, [1500012], kwargs, shield="brake", dither=0.2)["episodes"]
+    assert (still["cause"], still["steps"]) == ("", 700)
+    assert pushed["success"] and pushed["cause"] == "success" and pushed["dither_steps"] > 0
