@@ -28,10 +28,11 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
 * ``graph+brake``, ``graph-near+brake``, ``local+brake``: the same policies behind the shield's
   ``"brake"`` check (the action for one step, then braking to a stop) instead of its default
   ``"hold"`` (the action held for 8 steps);
-* ``graph-near+dither``, ``graph-near2+dither`` and their ``+brake`` rows: the policy with
-  random pushes on the robots that have stalled (:class:`~baselines.policies.dither.StallDither`,
-  standard deviation :data:`DITHER`), alone and behind the ``"brake"`` shield, which checks the
-  pushed command; the table gives the share of steps with a push.
+* ``graph-near+dither``, ``graph-near2+dither``, ``local+dither`` and their ``+brake`` rows: the
+  policy with random pushes on the robots that have stalled
+  (:class:`~baselines.policies.dither.StallDither`, standard deviation :data:`DITHER`), alone and
+  behind the ``"brake"`` shield, which checks the pushed command; the table gives the share of
+  steps with a push.
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -112,6 +113,8 @@ ROWS: dict[str, Row] = {
     "local": Row(LOCAL, False),
     "local+shield": Row(LOCAL, "hold"),
     "local+brake": Row(LOCAL, "brake"),
+    "local+dither": Row(LOCAL, False, DITHER),
+    "local+dither+brake": Row(LOCAL, "brake", DITHER),
 }
 
 
