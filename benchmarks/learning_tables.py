@@ -32,7 +32,8 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   policy with random pushes on the robots that have stalled
   (:class:`~baselines.policies.dither.StallDither`, standard deviation :data:`DITHER`), alone and
   behind the ``"brake"`` shield, which checks the pushed command; the table gives the share of
-  steps with a push.
+  steps with a push. ``graph-near+dither-grow`` and its ``+brake`` row: the push grows with a
+  robot's run of stalled steps, up to 3 times :data:`DITHER` (:data:`DITHER_GROW`).
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -77,15 +78,18 @@ ESCAPE3 = "models/graph_bc_randomforest_escape3"
 #: The stalled robots' push of the ``+dither`` rows (its standard deviation; the
 #: :class:`~baselines.policies.dither.StallDither` defaults otherwise).
 DITHER = 0.2
+#: The growing push of the ``+dither-grow`` rows: from :data:`DITHER` up to 3 times it.
+DITHER_GROW = {"sigma": DITHER, "growth": 3.0}
 
 
 class Row(NamedTuple):
     """One row of the table: the policy, the shield's check (False: none; ``"hold"`` or
-    ``"brake"``) and the stalled robots' push (None: none; a standard deviation)."""
+    ``"brake"``) and the stalled robots' push (None: none; a standard deviation, or the
+    :class:`~baselines.policies.dither.StallDither` keyword arguments)."""
 
     spec: str
     shield: bool | str = False
-    dither: float | None = None
+    dither: float | dict[str, float] | None = None
 
 
 ROWS: dict[str, Row] = {
@@ -101,6 +105,8 @@ ROWS: dict[str, Row] = {
     "graph-near+dither": Row(NEAR, False, DITHER),
     "graph-near+brake": Row(NEAR, "brake"),
     "graph-near+dither+brake": Row(NEAR, "brake", DITHER),
+    "graph-near+dither-grow": Row(NEAR, False, DITHER_GROW),
+    "graph-near+dither-grow+brake": Row(NEAR, "brake", DITHER_GROW),
     "graph-near2": Row(NEAR2, False),
     "graph-near2+shield": Row(NEAR2, "hold"),
     "graph-near2+dither": Row(NEAR2, False, DITHER),

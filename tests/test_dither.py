@@ -77,10 +77,23 @@ def test_stalled_robots_are_pushed_from_the_window_on_but_not_one_at_its_goal():
     assert not np.array_equal(_actions(env, policy, seed=1).reshape(60, 2, -1), actions)
 
 
+def test_a_growing_push_grows_with_the_run_of_stalled_steps_up_to_its_cap():
+    env = _env(80)
+    policy = StallDither(Still(), sigma=0.05, window=10, growth=3.0)
+    pushes = np.abs(_actions(env, policy).reshape(80, 2, -1)[:, 1])
+    early, late = pushes[10:15].mean(), pushes[40:80].mean()  # 0.05-0.07 against 0.15
+    assert 2.0 < late / early < 4.0
+    assert "dither(0.05, growth 3)" in policy.name
+    # growth 1 is the constant push, draw for draw
+    constant = _actions(env, StallDither(Still(), sigma=0.05, window=10))
+    np.testing.assert_array_equal(_actions(env, StallDither(Still(), sigma=0.05, window=10,
+                                                            growth=1.0)), constant)  # fmt: skip
+
+
 @pytest.mark.parametrize(
     "kwargs, key",
     [({"sigma": 0.0}, "sigma"), ({"sigma": float("nan")}, "sigma"), ({"window": 2.5}, "window"),
-     ({"window": 0}, "window"), ({"distance": -1.0}, "distance")],
+     ({"window": 0}, "window"), ({"distance": -1.0}, "distance"), ({"growth": 0.5}, "growth")],
 )  # fmt: skip
 def test_bad_settings_are_refused(kwargs, key):
     with pytest.raises(ValueError, match=f"StallDither: {key} must be"):
@@ -119,6 +132,11 @@ def test_cli_dither(tmp_path, capsys):
     bad = ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0", "--dither", "-1"]
     assert main(bad) == 2
     assert "expected a finite number > 0, got '-1'" in capsys.readouterr().err
+    grow = ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0", "--dither-growth",
+            "3", "--env-kwarg", "max_episode_steps=5", "-q"]  # fmt: skip
+    assert main(grow) == 2 and "--dither-growth needs --dither" in capsys.readouterr().err
+    assert main([*grow, "--dither", "0.2", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["policy"] == "go-to-goal + dither(0.2, growth 3)"
 
 
 def test_the_pushes_take_the_graph_policy_out_of_a_standstill():

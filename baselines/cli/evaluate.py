@@ -1,7 +1,8 @@
 """``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.data.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
-  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [--dither SIGMA] [-q]``. POLICY is
+  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [--dither SIGMA [--dither-growth G]]
+  [-q]``. POLICY is
   ``expert``, a controller (``go-to-goal``, ``gradient``, ``potential-field``, ``predictive-field``,
   ``predictive-detour``) or a policy saved by ``train/`` (``models/NAME`` or its
   ``policy.pt``). ``--seeds`` takes ``A-B`` (inclusive), a comma list, or both
@@ -15,7 +16,8 @@
   braking to a stop instead of the action held for 8 steps. ``--dither SIGMA`` adds random
   pushes of that standard deviation to the robots that have stalled
   (:mod:`baselines.policies.dither`; the shield, if any, checks the pushed command): rows gain
-  ``dither_steps``, the summary ``dither_rate``.
+  ``dither_steps``, the summary ``dither_rate``; ``--dither-growth G`` lets a robot's push grow
+  with its run of stalled steps, up to G times SIGMA.
   Exit 0 on success, 2 on bad input.
 """
 
@@ -101,6 +103,14 @@ def add_evaluate_command(sub: Any) -> None:
         help="push each robot that has stalled (its goal distance down by less than 0.3 m in "
         "100 steps) by Gaussian noise of this standard deviation (e.g. 0.2); reports how often",
     )
+    p.add_argument(
+        "--dither-growth",
+        type=_positive_float,
+        default=None,
+        metavar="G",
+        help="with --dither: the push grows with a robot's run of stalled steps, by SIGMA every "
+        "100 steps, up to G times SIGMA (G >= 1; default 1, a constant push)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
 
@@ -137,7 +147,7 @@ def record_video(
     seed: int,
     out: str,
     shield: bool | str = False,
-    dither: float | None = None,
+    dither: float | dict | None = None,
 ) -> None:
     """Render one episode of the policy (shielded if ``shield``, pushed if ``dither``, as
     ``evaluate``'s) to ``out`` (mp4 through moviepy), atomically."""
@@ -180,6 +190,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         policy = ExpertPolicy(ExpertConfig().with_overrides(dict(args.expert)))
         policy.name = "expert " + " ".join(f"{k}={v}" for k, v in args.expert)
     shield = args.shield_mode or args.shield
+    dither: Any = args.dither
+    if args.dither_growth is not None:
+        if args.dither is None:
+            raise ValueError("--dither-growth needs --dither SIGMA")
+        dither = {"sigma": args.dither, "growth": args.dither_growth}
     update, close = _progress(len(args.seeds), args.quiet)
     try:
         result = evaluate(
@@ -189,7 +204,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             env_kwargs,
             on_episode=update,
             shield=shield,
-            dither=args.dither,
+            dither=dither,
         )
     finally:
         close()
@@ -207,5 +222,5 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(json_safe(result), indent=1) + "\n")
     if args.video is not None:
-        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video, shield, args.dither)
+        record_video(policy, args.env, env_kwargs, args.seeds[0], args.video, shield, dither)
     return 0

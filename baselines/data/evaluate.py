@@ -161,13 +161,20 @@ class SavedPolicy:
         return a.reshape(-1)
 
 
-def wrapped(policy: Policy, shield: bool | str | None, dither: float | None = None) -> Policy:
-    """``policy`` with stalled robots' pushes (``dither``: their standard deviation; None or 0:
-    none), then behind the shield (``shield``: see :func:`baselines.policies.shield.shielded`)."""
+def wrapped(
+    policy: Policy,
+    shield: bool | str | None,
+    dither: float | Mapping[str, float] | None = None,
+) -> Policy:
+    """``policy`` with stalled robots' pushes (``dither``: their standard deviation, or the
+    keyword arguments of :class:`~baselines.policies.dither.StallDither`; None or 0: none), then
+    behind the shield (``shield``: see :func:`baselines.policies.shield.shielded`)."""
     from baselines.policies.dither import StallDither
     from baselines.policies.shield import shielded
 
-    if dither:
+    if isinstance(dither, Mapping):
+        policy = StallDither(policy, **dither)
+    elif dither:
         policy = StallDither(policy, sigma=float(dither))
     return shielded(policy, shield)
 
@@ -305,7 +312,7 @@ def _policy_name(spec: str | Policy, policy: Policy) -> str:
         dither = _dither_of(policy)
         return (
             spec
-            + (f" + dither({dither.sigma:g})" if dither is not None else "")
+            + (f" + {dither.label}" if dither is not None else "")
             + (policy.suffix if isinstance(policy, Shield) else "")
         )
     return getattr(policy, "name", type(policy).__name__)
@@ -319,13 +326,13 @@ def evaluate(
     *,
     on_episode: Callable[[dict[str, Any]], None] | None = None,
     shield: bool | str = False,
-    dither: float | None = None,
+    dither: float | Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """Run ``policy`` for one episode per seed on ``gymnasium.make(env_id, **env_kwargs)``
     (behind the :class:`~baselines.policies.shield.Shield` when ``shield``: ``True`` or
-    ``"hold"``, or ``"brake"`` for its braking check; with ``dither`` (a standard deviation),
-    stalled robots get random pushes, :class:`~baselines.policies.dither.StallDither`, which
-    the shield then checks).
+    ``"hold"``, or ``"brake"`` for its braking check; with ``dither`` (a standard deviation, or
+    the keyword arguments of :class:`~baselines.policies.dither.StallDither`), stalled robots
+    get random pushes, which the shield then checks).
 
     Returns:
         ``{"policy", "env_id", "env_kwargs", "episodes": [row, ...], "summary": {...}}`` with

@@ -11,9 +11,12 @@ and adds Gaussian noise to the command of each robot that has stalled:
 * robot i has stalled when its own distance to its goal position fell by less than
   ``distance`` over the last ``window`` steps, and it is farther than the task's
   ``goal_tolerance`` from that position (a robot that has arrived waits for the others);
-* a stalled robot's command gets ``N(0, sigma^2)`` per component, then is clipped to the
-  env's action box; the others' commands pass unchanged, so a policy that is making progress acts
-  exactly as without the wrapper.
+* a stalled robot's command gets ``N(0, s^2)`` per component, then is clipped to the env's
+  action box. ``s = sigma * min(1 + k / window, growth)``, with k the steps the robot has
+  already been stalled in a row, grows up to ``growth`` times ``sigma`` (``growth=1``: a
+  constant ``sigma``), so a deep minimum gets ever larger pushes, as the Randomized Path
+  Planner's random walks lengthen. The others' commands pass unchanged, so a policy that is
+  making progress acts exactly as without the wrapper.
 
 Each robot needs only its own position and goal, so the wrapper is as decentralised as the
 policy it wraps. The noise comes from the episode's seed (the same seed, the same episode).
@@ -44,6 +47,8 @@ class StallDither:
         window: steps over which a robot's progress is measured.
         distance: a robot whose goal distance fell by less than this (m) over ``window`` steps
             has stalled.
+        growth: the most the standard deviation grows over a run of stalled steps (it is
+            ``sigma * (1 + k / window)`` after k of them, at most ``growth * sigma``); 1: none.
 
     Attributes:
         dither_steps: steps of the current episode in which some robot got a push.
@@ -51,19 +56,27 @@ class StallDither:
     """
 
     def __init__(
-        self, policy: Any, *, sigma: float = 0.2, window: int = 100, distance: float = 0.3
+        self,
+        policy: Any,
+        *,
+        sigma: float = 0.2,
+        window: int = 100,
+        distance: float = 0.3,
+        growth: float = 1.0,
     ) -> None:
         for key, value, ok in (
             ("sigma", sigma, np.isfinite(sigma) and sigma > 0),
             ("window", window, int(window) == window and window >= 1),
             ("distance", distance, np.isfinite(distance) and distance >= 0),
+            ("growth", growth, np.isfinite(growth) and growth >= 1),
         ):
             if not ok:
                 raise ValueError(f"StallDither: {key} must be {_RULES[key]}, got {value!r}")
         self.policy = policy
         self.sigma, self.window, self.distance = float(sigma), int(window), float(distance)
+        self.growth = float(growth)
         inner = getattr(policy, "name", type(policy).__name__)
-        self.name = f"{inner} + dither({self.sigma:g})"
+        self.name = f"{inner} + {self.label}"
         self.dither_steps = 0
         self.steps = 0
 
@@ -79,6 +92,7 @@ class StallDither:
         self._high = np.asarray(space.high, dtype=np.float64).reshape(n, -1)
         self._distances: deque[np.ndarray] = deque(maxlen=self.window + 1)
         self._rng = np.random.default_rng([0 if seed is None else int(seed), _SALT])
+        self._run = np.zeros(n)  # each robot's consecutive stalled steps
         self.dither_steps = 0
         self.steps = 0
 
@@ -88,8 +102,11 @@ class StallDither:
         d = np.linalg.norm(q[:, :3] - self._goal, axis=1)
         self._distances.append(d)
         if len(self._distances) <= self.window:
-            return np.zeros(d.shape, dtype=bool)
-        return (self._distances[0] - d < self.distance) & (d > self._tolerance)
+            stalled = np.zeros(d.shape, dtype=bool)
+        else:
+            stalled = (self._distances[0] - d < self.distance) & (d > self._tolerance)
+        self._run = np.where(stalled, self._run + 1, 0)
+        return stalled
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The policy's action, with a push on each stalled robot's command."""
@@ -100,9 +117,22 @@ class StallDither:
             return action
         self.dither_steps += 1
         command = np.array(action, dtype=np.float64).reshape(stalled.size, -1)
-        command[stalled] += self._rng.normal(0.0, self.sigma, command[stalled].shape)
+        grown = np.minimum(1.0 + (self._run[stalled] - 1) / self.window, self.growth)
+        scale = (self.sigma * grown)[:, None]  # sigma itself on a run's first step
+        command[stalled] += self._rng.normal(0.0, 1.0, command[stalled].shape) * scale
         np.clip(command, self._low, self._high, out=command)
         return command.astype(np.float32).reshape(np.shape(action))
 
+    @property
+    def label(self) -> str:
+        """``dither(sigma)``, or ``dither(sigma, growth x)`` when the push grows."""
+        grows = f", growth {self.growth:g}" if self.growth != 1 else ""
+        return f"dither({self.sigma:g}{grows})"
 
-_RULES = {"sigma": "finite and > 0", "window": "an integer >= 1", "distance": "finite and >= 0"}
+
+_RULES = {
+    "sigma": "finite and > 0",
+    "window": "an integer >= 1",
+    "distance": "finite and >= 0",
+    "growth": "finite and >= 1",
+}
