@@ -63,3 +63,17 @@ def enclosed_goal_dict() -> dict:
             ],
         },
     }
+
+
+def drive(env, policy, seed: int = 0) -> tuple[str, np.ndarray]:
+    """One episode of ``policy`` (the ``reset(env, seed)``/``act(obs)`` protocol of
+    baselines.data.evaluate) from ``env.reset(seed=seed)``: its termination cause ("" for the
+    time limit) and the actions it took, one row per step."""
+    obs, _ = env.reset(seed=seed)
+    policy.reset(env, seed)
+    done, info, actions = False, {}, []
+    while not done:
+        actions.append(policy.act(obs))
+        obs, _, terminated, truncated, info = env.step(actions[-1])
+        done = terminated or truncated
+    return info.get("termination_cause", ""), np.array(actions)

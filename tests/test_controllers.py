@@ -19,6 +19,7 @@ from baselines.policies.controllers import (
     _detour,
 )
 from gcm_env.connectivity import GCMModel
+from tests.conftest import drive
 
 IDS = ["gcm_env/Academic-v0", "gcm_env/PlanarAcademic-v0", "gcm_env/PlanarAcademicDiffDrive-v0"]
 
@@ -158,14 +159,7 @@ def _drive_three_robots(policy, seed: int, max_steps: int) -> tuple[str, np.ndar
         generator_kwargs={"n_robots": 3},
         max_episode_steps=max_steps,
     )
-    obs, _ = env.reset(seed=seed)
-    policy.reset(env, seed)
-    done, actions = False, []
-    while not done:
-        actions.append(policy.act(obs))
-        obs, _, terminated, truncated, info = env.step(actions[-1])
-        done = terminated or truncated
-    return info["termination_cause"], np.array(actions)
+    return drive(env, policy, seed)
 
 
 def test_predictive_detour_passes_the_tree_that_stalls_three_robots():

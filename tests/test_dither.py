@@ -15,6 +15,7 @@ from baselines.policies.controllers import GoToGoal
 from baselines.policies.dither import StallDither
 from baselines.policies.shield import Shield
 from gcm_env.scenario import scenario_from_dict
+from tests.conftest import drive
 
 #: Robot 0 starts on its goal; robot 1 starts 2.7 m from its own.
 OPEN = {
@@ -45,14 +46,7 @@ def _env(steps=60):
 
 
 def _actions(env, policy, seed=0):
-    obs, _ = env.reset(seed=seed)
-    policy.reset(env, seed)
-    done, actions = False, []
-    while not done:
-        actions.append(policy.act(obs))
-        obs, _, terminated, truncated, _ = env.step(actions[-1])
-        done = terminated or truncated
-    return np.array(actions)
+    return drive(env, policy, seed)[1]
 
 
 def test_robots_making_progress_are_not_pushed():

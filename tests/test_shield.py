@@ -13,6 +13,7 @@ from baselines.data.evaluate import evaluate
 from baselines.policies.controllers import GoToGoal
 from baselines.policies.shield import Shield
 from gcm_env.scenario import scenario_from_dict
+from tests.conftest import drive
 
 #: Two robots 2 m apart fly along +x into a wall-like box (x 3.5 to 4.5, the full height); also
 #: the scenario of tests/test_train_bc.py's unsafe-copies test.
@@ -45,18 +46,6 @@ def _wall_env():
     return gym.make("gcm_env/GCM-v1", scenario=scenario_from_dict(WALL), max_episode_steps=120)
 
 
-def _run(env, policy, seed=0):
-    obs, _ = env.reset(seed=seed)
-    policy.reset(env, seed)
-    done, info, actions = False, {}, []
-    while not done:
-        a = policy.act(obs)
-        actions.append(a)
-        obs, _, terminated, truncated, info = env.step(a)
-        done = terminated or truncated
-    return info.get("termination_cause", ""), actions
-
-
 def test_a_safe_action_passes_unchanged():
     """On the open map the go-to-goal command is safe at first: the very array comes back."""
     env = gym.make("gcm_env/Open-v1")
@@ -76,10 +65,10 @@ def test_an_action_into_an_obstacle_is_replaced():
     """Full ahead into the wall: alone it hits the wall; shielded it never does, and the
     shield passes the command through until the prediction first sees the wall."""
     env = _wall_env()
-    cause, _ = _run(env, FullAhead())
+    cause, _ = drive(env, FullAhead())
     assert cause == "obstacle"
     shield = Shield(FullAhead())
-    cause, actions = _run(env, shield)
+    cause, actions = drive(env, shield)
     assert cause != "obstacle"
     assert 0 < shield.interventions <= shield.steps == len(actions)
     ahead = FullAhead()
@@ -143,7 +132,7 @@ def test_brake_mode_keeps_braking_safe_and_acts_later_than_hold():
         done = terminated or truncated
     assert info["termination_cause"] == "" and first_replaced is not None
     hold = Shield(FullAhead())
-    _, actions = _run(env, hold)
+    _, actions = drive(env, hold)
     ahead = FullAhead()
     ahead.reset(env)
     hold_first = 1 + [not np.array_equal(a, ahead.act(None)) for a in actions].index(True)

@@ -64,14 +64,14 @@ class StallDither:
         distance: float = 0.3,
         growth: float = 1.0,
     ) -> None:
-        for key, value, ok in (
-            ("sigma", sigma, np.isfinite(sigma) and sigma > 0),
-            ("window", window, int(window) == window and window >= 1),
-            ("distance", distance, np.isfinite(distance) and distance >= 0),
-            ("growth", growth, np.isfinite(growth) and growth >= 1),
+        for key, value, ok, rule in (
+            ("sigma", sigma, np.isfinite(sigma) and sigma > 0, "finite and > 0"),
+            ("window", window, int(window) == window and window >= 1, "an integer >= 1"),
+            ("distance", distance, np.isfinite(distance) and distance >= 0, "finite and >= 0"),
+            ("growth", growth, np.isfinite(growth) and growth >= 1, "finite and >= 1"),
         ):
             if not ok:
-                raise ValueError(f"StallDither: {key} must be {_RULES[key]}, got {value!r}")
+                raise ValueError(f"StallDither: {key} must be {rule}, got {value!r}")
         self.policy = policy
         self.sigma, self.window, self.distance = float(sigma), int(window), float(distance)
         self.growth = float(growth)
@@ -128,11 +128,3 @@ class StallDither:
         """``dither(sigma)``, or ``dither(sigma, growth x)`` when the push grows."""
         grows = f", growth {self.growth:g}" if self.growth != 1 else ""
         return f"dither({self.sigma:g}{grows})"
-
-
-_RULES = {
-    "sigma": "finite and > 0",
-    "window": "an integer >= 1",
-    "distance": "finite and >= 0",
-    "growth": "finite and >= 1",
-}
