@@ -33,7 +33,11 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   (:class:`~baselines.policies.dither.StallDither`, standard deviation :data:`DITHER`), alone and
   behind the ``"brake"`` shield, which checks the pushed command; the table gives the share of
   steps with a push. ``graph-near+dither-grow`` and its ``+brake`` row: the push grows with a
-  robot's run of stalled steps, up to 3 times :data:`DITHER` (:data:`DITHER_GROW`).
+  robot's run of stalled steps, up to 3 times :data:`DITHER` (:data:`DITHER_GROW`);
+  ``graph-near+dither-hold`` and ``local+dither-hold``: the growing push with each draw kept for
+  10 steps (:data:`DITHER_HOLD`), and their ``+brake`` rows, where a push the shield refuses is
+  withdrawn if the policy's own action is safe (:data:`DITHER_HOLD_WITHDRAW`; the table counts
+  those steps apart from the shield's replacements).
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -80,6 +84,10 @@ ESCAPE3 = "models/graph_bc_randomforest_escape3"
 DITHER = 0.2
 #: The growing push of the ``+dither-grow`` rows: from :data:`DITHER` up to 3 times it.
 DITHER_GROW = {"sigma": DITHER, "growth": 3.0}
+#: The held push of the ``+dither-hold`` rows: the growing push, each draw kept for 10 steps.
+DITHER_HOLD = {**DITHER_GROW, "hold": 10}
+#: The same behind the shield, a push it refuses withdrawn where the policy's own action is safe.
+DITHER_HOLD_WITHDRAW = {**DITHER_HOLD, "withdraw": True}
 
 
 class Row(NamedTuple):
@@ -107,6 +115,8 @@ ROWS: dict[str, Row] = {
     "graph-near+dither+brake": Row(NEAR, "brake", DITHER),
     "graph-near+dither-grow": Row(NEAR, False, DITHER_GROW),
     "graph-near+dither-grow+brake": Row(NEAR, "brake", DITHER_GROW),
+    "graph-near+dither-hold": Row(NEAR, False, DITHER_HOLD),
+    "graph-near+dither-hold+brake": Row(NEAR, "brake", DITHER_HOLD_WITHDRAW),
     "graph-near2": Row(NEAR2, False),
     "graph-near2+shield": Row(NEAR2, "hold"),
     "graph-near2+dither": Row(NEAR2, False, DITHER),
@@ -121,6 +131,8 @@ ROWS: dict[str, Row] = {
     "local+brake": Row(LOCAL, "brake"),
     "local+dither": Row(LOCAL, False, DITHER),
     "local+dither+brake": Row(LOCAL, "brake", DITHER),
+    "local+dither-hold": Row(LOCAL, False, DITHER_HOLD),
+    "local+dither-hold+brake": Row(LOCAL, "brake", DITHER_HOLD_WITHDRAW),
 }
 
 
@@ -257,11 +269,12 @@ def table(n: int | str, docs: dict[str, dict]) -> str:
         title,
         "",
         "| policy | episodes | success [95 % CI] | violations (by cause) | shield acts, % of "
-        "steps | pushes, % of steps | compute / episode, ms (median) | of the expert's |",
-        "|---|---|---|---|---|---|---|---|",
+        "steps | pushes withdrawn, % of steps | pushes, % of steps | compute / episode, ms "
+        "(median) | of the expert's |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     if not docs:
-        lines.append("| (no row evaluated at this size) | | | | | | | |")
+        lines.append("| (no row evaluated at this size) | | | | | | | | |")
     for name, doc in docs.items():
         s = doc["summary"]
         lo, hi = s["success_ci95"]
@@ -270,13 +283,14 @@ def table(n: int | str, docs: dict[str, dict]) -> str:
         share = "-"
         if expert_ms and ms > 0 and name != "expert":  # 1/k when cheaper, k x when dearer
             share = f"1/{expert_ms / ms:.0f}" if ms <= expert_ms else f"{ms / expert_ms:.1f} x"
-        shield, pushes = (
-            f"{100 * s[key]:.1f}" if key in s else "-" for key in ("shield_rate", "dither_rate")
+        shield, withdrawn, pushes = (
+            f"{100 * s[key]:.1f}" if key in s else "-"
+            for key in ("shield_rate", "fallback_rate", "dither_rate")
         )
         lines.append(
             f"| {name} (`{doc['spec']}`) | {s['episodes']} | {_pct(s['success_rate'])} "
             f"[{_pct(lo)}, {_pct(hi)}] | {_pct(s['violation_rate'])} ({causes}) | {shield} "
-            f"| {pushes} | {ms:.1f} | {share} |"
+            f"| {withdrawn} | {pushes} | {ms:.1f} | {share} |"
         )
     return "\n".join(lines)
 

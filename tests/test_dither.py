@@ -84,10 +84,46 @@ def test_a_growing_push_grows_with_the_run_of_stalled_steps_up_to_its_cap():
                                                             growth=1.0)), constant)  # fmt: skip
 
 
+def test_a_held_push_keeps_its_draw_for_hold_steps():
+    env = _env(40)
+    policy = StallDither(Still(), sigma=0.05, window=10, hold=5)
+    pushes = _actions(env, policy).reshape(40, 2, -1)[:, 1]
+    # robot 1 stalls from step 10 on: one draw for steps 10-14, the next for 15-19, ...
+    for start in range(10, 40, 5):
+        np.testing.assert_array_equal(
+            pushes[start : start + 5], np.repeat(pushes[start : start + 1], 5, 0)
+        )
+    assert not np.array_equal(pushes[10], pushes[15]) and "hold 5" in policy.name
+    # hold 1 is a new draw every step, the default's draws
+    default = _actions(env, StallDither(Still(), sigma=0.05, window=10))
+    np.testing.assert_array_equal(
+        _actions(env, StallDither(Still(), sigma=0.05, window=10, hold=1)), default
+    )
+
+
+def test_withdraw_offers_the_action_before_the_push_as_fallback():
+    env = _env(30)
+    for withdraw in (True, False):
+        policy = StallDither(Still(), sigma=0.5, window=10, withdraw=withdraw)
+        env.reset(seed=0)
+        policy.reset(env, 0)
+        for _ in range(30):
+            pushes = policy.dither_steps
+            action = policy.act(None)
+            env.step(action)
+            if withdraw and policy.dither_steps > pushes:  # pushed: Still's zero command
+                assert policy.fallback is not None and not policy.fallback.any()
+            else:
+                assert policy.fallback is None
+        assert policy.dither_steps > 0
+        assert ("withdrawn if unsafe" in policy.name) == withdraw
+
+
 @pytest.mark.parametrize(
     "kwargs, key",
     [({"sigma": 0.0}, "sigma"), ({"sigma": float("nan")}, "sigma"), ({"window": 2.5}, "window"),
-     ({"window": 0}, "window"), ({"distance": -1.0}, "distance"), ({"growth": 0.5}, "growth")],
+     ({"window": 0}, "window"), ({"distance": -1.0}, "distance"), ({"growth": 0.5}, "growth"),
+     ({"hold": 0}, "hold"), ({"hold": 1.5}, "hold"), ({"withdraw": 1}, "withdraw")],
 )  # fmt: skip
 def test_bad_settings_are_refused(kwargs, key):
     with pytest.raises(ValueError, match=f"StallDither: {key} must be"):
@@ -131,6 +167,17 @@ def test_cli_dither(tmp_path, capsys):
     assert main(grow) == 2 and "--dither-growth needs --dither" in capsys.readouterr().err
     assert main([*grow, "--dither", "0.2", "--json", str(out)]) == 0
     assert json.loads(out.read_text())["policy"] == "go-to-goal + dither(0.2, growth 3)"
+    held = [*grow[:6], "--dither", "0.2", "--dither-hold", "10", "--dither-withdraw", "--env-kwarg",
+            "max_episode_steps=5", "-q"]  # fmt: skip
+    assert main(held) == 2 and "--dither-withdraw needs --shield" in capsys.readouterr().err
+    assert main([*held, "--shield-mode", "brake", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert (
+        doc["policy"] == "go-to-goal + dither(0.2, hold 10, withdrawn if unsafe) + shield (brake)"
+    )
+    assert "fallback_rate" in doc["summary"] and "shield_fallbacks" in doc["episodes"][0]
+    assert main([*held[:-3], "--dither-hold", "0"]) == 2
+    assert "expected an integer >= 1, got '0'" in capsys.readouterr().err
 
 
 def test_the_pushes_take_the_graph_policy_out_of_a_standstill():

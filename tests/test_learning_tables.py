@@ -108,7 +108,7 @@ def test_a_cached_result_without_the_push_is_not_a_dither_rows(tmp_path):
     path.write_text(json.dumps(pushed))
     lt.main([*argv, "--rows", "graph-near+dither+brake"])
     (line,) = [x for x in (tmp_path / "table.md").read_text().splitlines() if "dither+brake (" in x]
-    assert "| 5.0 | 12.5 |" in line
+    assert "| 5.0 | - | 12.5 |" in line
 
 
 @pytest.mark.parametrize("bad", ["graph", "nosuchrow=models/x", "graph="])
@@ -131,3 +131,18 @@ def test_expert_seeds_apply_to_the_expert_row_alone(tmp_path):
     assert "| 1 |" in lines["| expert"] and "1/10" in lines["| graph"]
     lt.main(["--seeds", "1-3", "--sizes", "4", "--out", str(tmp_path), "--cached"])
     assert "| expert" not in (tmp_path / "table.md").read_text()
+
+
+def test_withdrawn_pushes_have_their_own_column(tmp_path):
+    """A "+dither-hold+brake" row reads only a result with its push (withdrawn where unsafe);
+    the pushes the shield's check withdrew are a column apart from its replacements."""
+    (tmp_path / "n4").mkdir()
+    doc = {**_doc([1], 0.9, 0.02, 0.05, row="graph-near+dither-hold+brake"), "shield": "brake"}
+    doc["dither"] = lt.DITHER_HOLD_WITHDRAW
+    doc["summary"] = {**doc["summary"], "fallback_rate": 0.025, "dither_rate": 0.125}
+    (tmp_path / "n4" / "graph-near_dither-hold_brake.json").write_text(json.dumps(doc))
+    argv = ["--seeds", "1", "--sizes", "4", "--out", str(tmp_path), "--cached"]
+    lt.main([*argv, "--rows", "graph-near+dither-hold+brake,graph-near+dither-grow+brake"])
+    table = (tmp_path / "table.md").read_text()
+    (line,) = [x for x in table.splitlines() if "dither-hold+brake (" in x]
+    assert "| 5.0 | 2.5 | 12.5 |" in line and "dither-grow+brake (" not in table

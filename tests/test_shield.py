@@ -175,3 +175,26 @@ def test_cli_shield_mode(tmp_path, capsys):
     assert "go-to-goal + shield (brake)" in capsys.readouterr().out
     result = json.loads(out.read_text())
     assert "shield_interventions" in result["episodes"][0]
+
+
+class AheadWithFallback(FullAhead):
+    """Full ahead, offering the zero command as its ``fallback`` (as StallDither with
+    ``withdraw`` offers the action before its push)."""
+
+    def reset(self, env, seed=None):
+        super().reset(env, seed)
+        self.fallback = np.zeros(self._shape, dtype=np.float32).reshape(-1)
+
+
+def test_a_safe_fallback_is_taken_before_the_filter_and_counted_apart():
+    env = _wall_env()
+    shield = Shield(AheadWithFallback(), mode="brake")
+    cause, actions = drive(env, shield)
+    assert cause == ""  # the fleet stops before the wall and waits there
+    ahead = np.abs(actions - 1.0).min(axis=1) == 0  # the command, or the zero fallback
+    assert all(a.any() == h for a, h in zip(actions, ahead, strict=True))
+    assert shield.interventions == 0 and shield.fallbacks == int((~ahead).sum()) > 0
+    kwargs = {"scenario": scenario_from_dict(WALL), "max_episode_steps": 120}
+    rows = evaluate(AheadWithFallback(), "gcm_env/GCM-v1", [0], kwargs, shield="brake")
+    assert rows["episodes"][0]["shield_fallbacks"] == shield.fallbacks
+    assert rows["summary"]["fallback_rate"] == shield.fallbacks / 120

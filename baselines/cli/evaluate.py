@@ -1,7 +1,8 @@
 """``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.data.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
-  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [--dither SIGMA [--dither-growth G]]
+  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [--dither SIGMA [--dither-growth G]
+  [--dither-hold H] [--dither-withdraw]]
   [-q]``. POLICY is
   ``expert``, a controller (``go-to-goal``, ``gradient``, ``potential-field``, ``predictive-field``,
   ``predictive-detour``) or a policy saved by ``train/`` (``models/NAME`` or its
@@ -17,7 +18,10 @@
   pushes of that standard deviation to the robots that have stalled
   (:mod:`baselines.policies.dither`; the shield, if any, checks the pushed command): rows gain
   ``dither_steps``, the summary ``dither_rate``; ``--dither-growth G`` lets a robot's push grow
-  with its run of stalled steps, up to G times SIGMA.
+  with its run of stalled steps, up to G times SIGMA; ``--dither-hold H`` keeps each draw of a
+  robot's push for H steps; ``--dither-withdraw`` (behind the shield) lets a pushed action the
+  shield refuses give way to the policy's own where that is safe (rows: ``shield_fallbacks``,
+  summary: ``fallback_rate``, apart from the shield's replacements).
   Exit 0 on success, 2 on bad input.
 """
 
@@ -111,8 +115,32 @@ def add_evaluate_command(sub: Any) -> None:
         help="with --dither: the push grows with a robot's run of stalled steps, by SIGMA every "
         "100 steps, up to G times SIGMA (G >= 1; default 1, a constant push)",
     )
+    p.add_argument(
+        "--dither-hold",
+        type=_positive_int,
+        default=None,
+        metavar="H",
+        help="with --dither: a robot keeps each draw of its push for H steps (default 1, a new "
+        "draw every step)",
+    )
+    p.add_argument(
+        "--dither-withdraw",
+        action="store_true",
+        help="with --dither behind the shield: a pushed action the shield refuses gives way to "
+        "the policy's own where that is safe, before the shield's filter (counted apart)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_evaluate)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -191,10 +219,19 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         policy.name = "expert " + " ".join(f"{k}={v}" for k, v in args.expert)
     shield = args.shield_mode or args.shield
     dither: Any = args.dither
-    if args.dither_growth is not None:
+    settings = {
+        "growth": args.dither_growth,
+        "hold": args.dither_hold,
+        "withdraw": args.dither_withdraw or None,
+    }
+    settings = {k: v for k, v in settings.items() if v is not None}
+    if settings:
         if args.dither is None:
-            raise ValueError("--dither-growth needs --dither SIGMA")
-        dither = {"sigma": args.dither, "growth": args.dither_growth}
+            names = ", ".join(f"--dither-{k}" for k in settings)
+            raise ValueError(f"{names} needs --dither SIGMA")
+        if "withdraw" in settings and not shield:
+            raise ValueError("--dither-withdraw needs --shield or --shield-mode")
+        dither = {"sigma": args.dither, **settings}
     update, close = _progress(len(args.seeds), args.quiet)
     try:
         result = evaluate(
@@ -217,6 +254,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"min {s['min_lambda2']:.3f}, steps {s['mean_steps']:.0f}, "
         f"return {s['mean_return']:.1f}, compute {s['compute_s_per_episode']:.4f} s/episode"
         + (f", shield replaced {s['shield_rate']:.1%} of steps" if "shield_rate" in s else "")
+        + (f", pushes withdrawn in {s['fallback_rate']:.1%}" if s.get("fallback_rate") else "")
         + (f", pushes in {s['dither_rate']:.1%} of steps" if "dither_rate" in s else "")
     )
     if args.json is not None:

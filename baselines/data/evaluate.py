@@ -248,6 +248,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
     }
     if isinstance(policy, Shield):
         row["shield_interventions"] = int(policy.interventions)
+        row["shield_fallbacks"] = int(policy.fallbacks)
     dither = _dither_of(policy)
     if dither is not None:
         row["dither_steps"] = int(dither.dither_steps)
@@ -296,6 +297,10 @@ def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         steps = sum(int(r["steps"]) for r in rows)
         replaced = sum(int(r["shield_interventions"]) for r in rows)
         summary["shield_rate"] = replaced / steps if steps else 0.0
+    if all("shield_fallbacks" in r for r in rows):
+        steps = sum(int(r["steps"]) for r in rows)
+        withdrawn = sum(int(r["shield_fallbacks"]) for r in rows)
+        summary["fallback_rate"] = withdrawn / steps if steps else 0.0
     if all("dither_steps" in r for r in rows):
         steps = sum(int(r["steps"]) for r in rows)
         pushed = sum(int(r["dither_steps"]) for r in rows)

@@ -328,6 +328,10 @@ class SafetyFilter:
         ``(the filter's choice (N, A), True)``."""
         if self.is_safe(command):
             return command, False
+        return self.alternative(command), True
+
+    def alternative(self, command: np.ndarray) -> np.ndarray:
+        """The filter's choice (N, A) in place of ``command`` (N, A), float64, found unsafe."""
         n = command.shape[0]
         noise = np.zeros((self.candidates,) + command.shape)
         noise[..., self._steer] = self._rng.normal(
@@ -339,7 +343,7 @@ class SafetyFilter:
         options = np.clip(options, -1.0, 1.0)
         first, dist = self.predict(options)
         best = int(np.lexsort((dist, -first))[0])  # latest first bad step, then nearest
-        return options[best], True
+        return options[best]
 
     def predict(self, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For K commands (K, N, A) under the check of ``mode``: the first predicted step that

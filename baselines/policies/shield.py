@@ -40,6 +40,10 @@ class Shield:
 
     Attributes:
         interventions: steps of the current episode whose action the filter replaced.
+        fallbacks: steps whose action was unsafe and whose policy's ``fallback`` (an attribute,
+            None when it has none: :class:`~baselines.policies.dither.StallDither` with
+            ``withdraw`` offers the action before its push) was safe and taken instead; not
+            interventions, as the policy's own action passed, and counted apart.
         steps: steps of the current episode.
     """
 
@@ -59,6 +63,7 @@ class Shield:
         self.suffix = " + shield" + ("" if mode == "hold" else f" ({mode})")
         self.name = inner + self.suffix
         self.interventions = 0
+        self.fallbacks = 0
         self.steps = 0
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -67,17 +72,23 @@ class Shield:
         sim = env.unwrapped.sim
         self.filter.reset(sim, GCMModel.from_scenario(sim.scenario), seed)
         self.interventions = 0
+        self.fallbacks = 0
         self.steps = 0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """The policy's action, unchanged where predicted safe, else the filter's choice."""
+        """The policy's action, unchanged where predicted safe; else its ``fallback`` where the
+        policy offers one and it is predicted safe; else the filter's choice."""
         action = self.policy.act(obs)
         self.steps += 1
-        chosen, replaced = self.filter.filter(self.filter.command(action))
-        if not replaced:
+        command = self.filter.command(action)
+        if self.filter.is_safe(command):
             return action
+        fallback = getattr(self.policy, "fallback", None)
+        if fallback is not None and self.filter.is_safe(self.filter.command(fallback)):
+            self.fallbacks += 1
+            return fallback
         self.interventions += 1
-        return chosen.astype(np.float32).reshape(-1)
+        return self.filter.alternative(command).astype(np.float32).reshape(-1)
 
 
 def shielded(policy: Any, shield: bool | str | None) -> Any:
