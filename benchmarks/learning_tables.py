@@ -37,7 +37,10 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   ``graph-near+dither-hold`` and ``local+dither-hold``: the growing push with each draw kept for
   10 steps (:data:`DITHER_HOLD`), and their ``+brake`` rows, where a push the shield refuses is
   withdrawn if the policy's own action is safe (:data:`DITHER_HOLD_WITHDRAW`; the table counts
-  those steps apart from the shield's replacements).
+  those steps apart from the shield's replacements);
+* ``graph-near+dither-grow+brake-cmd`` and ``local+dither-grow+brake-cmd``: the growing push
+  behind ``brake`` with the shield's replacement chosen nearest the unsafe action itself
+  (:data:`BRAKE_CMD`) instead of nearest the goal.
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -88,15 +91,19 @@ DITHER_GROW = {"sigma": DITHER, "growth": 3.0}
 DITHER_HOLD = {**DITHER_GROW, "hold": 10}
 #: The same behind the shield, a push it refuses withdrawn where the policy's own action is safe.
 DITHER_HOLD_WITHDRAW = {**DITHER_HOLD, "withdraw": True}
+#: The ``brake`` check replacing an unsafe action by the safe alternative nearest to it (the
+#: ``-cmd`` rows) instead of the one whose fleet ends nearest the goal.
+BRAKE_CMD = {"mode": "brake", "choice": "command"}
 
 
 class Row(NamedTuple):
     """One row of the table: the policy, the shield's check (False: none; ``"hold"`` or
-    ``"brake"``) and the stalled robots' push (None: none; a standard deviation, or the
+    ``"brake"``, or the :class:`~baselines.policies.shield.Shield` settings) and the stalled
+    robots' push (None: none; a standard deviation, or the
     :class:`~baselines.policies.dither.StallDither` keyword arguments)."""
 
     spec: str
-    shield: bool | str = False
+    shield: bool | str | dict[str, str] = False
     dither: float | dict[str, float] | None = None
 
 
@@ -115,6 +122,7 @@ ROWS: dict[str, Row] = {
     "graph-near+dither+brake": Row(NEAR, "brake", DITHER),
     "graph-near+dither-grow": Row(NEAR, False, DITHER_GROW),
     "graph-near+dither-grow+brake": Row(NEAR, "brake", DITHER_GROW),
+    "graph-near+dither-grow+brake-cmd": Row(NEAR, BRAKE_CMD, DITHER_GROW),
     "graph-near+dither-hold": Row(NEAR, False, DITHER_HOLD),
     "graph-near+dither-hold+brake": Row(NEAR, "brake", DITHER_HOLD_WITHDRAW),
     "graph-near2": Row(NEAR2, False),
@@ -131,6 +139,7 @@ ROWS: dict[str, Row] = {
     "local+brake": Row(LOCAL, "brake"),
     "local+dither": Row(LOCAL, False, DITHER),
     "local+dither+brake": Row(LOCAL, "brake", DITHER),
+    "local+dither-grow+brake-cmd": Row(LOCAL, BRAKE_CMD, DITHER_GROW),
     "local+dither-hold": Row(LOCAL, False, DITHER_HOLD),
     "local+dither-hold+brake": Row(LOCAL, "brake", DITHER_HOLD_WITHDRAW),
 }
@@ -243,7 +252,7 @@ def run_row(
     return doc
 
 
-def _shield_of(doc: dict) -> bool | str:
+def _shield_of(doc: dict) -> bool | str | dict[str, str]:
     """The shield a result was evaluated behind (documents written before the shield had modes
     carry no ``"shield"``: theirs was ``"hold"`` where they have a ``shield_rate``)."""
     if "shield" in doc:

@@ -146,3 +146,18 @@ def test_withdrawn_pushes_have_their_own_column(tmp_path):
     table = (tmp_path / "table.md").read_text()
     (line,) = [x for x in table.splitlines() if "dither-hold+brake (" in x]
     assert "| 5.0 | 2.5 | 12.5 |" in line and "dither-grow+brake (" not in table
+
+
+def test_a_brake_result_is_not_a_command_choice_rows(tmp_path):
+    """The "-cmd" rows read only a result whose shield chose nearest the command."""
+    (tmp_path / "n4").mkdir()
+    doc = {**_doc([1], 0.9, 0.02, 0.05, row="graph-near+dither-grow+brake-cmd"), "shield": "brake"}
+    doc["dither"] = lt.DITHER_GROW
+    path = tmp_path / "n4" / "graph-near_dither-grow_brake-cmd.json"
+    path.write_text(json.dumps(doc))
+    argv = ["--seeds", "1", "--sizes", "4", "--out", str(tmp_path), "--cached"]
+    lt.main([*argv, "--rows", "graph-near+dither-grow+brake-cmd"])
+    assert "| graph-near+dither-grow+brake-cmd (" not in (tmp_path / "table.md").read_text()
+    path.write_text(json.dumps({**doc, "shield": lt.BRAKE_CMD}))
+    lt.main([*argv, "--rows", "graph-near+dither-grow+brake-cmd"])
+    assert "| graph-near+dither-grow+brake-cmd (" in (tmp_path / "table.md").read_text()

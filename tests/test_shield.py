@@ -7,6 +7,7 @@ import json
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from baselines.cli import main
 from baselines.data.evaluate import evaluate
@@ -198,3 +199,48 @@ def test_a_safe_fallback_is_taken_before_the_filter_and_counted_apart():
     rows = evaluate(AheadWithFallback(), "gcm_env/GCM-v1", [0], kwargs, shield="brake")
     assert rows["episodes"][0]["shield_fallbacks"] == shield.fallbacks
     assert rows["summary"]["fallback_rate"] == shield.fallbacks / 120
+
+
+def test_the_command_choice_replaces_by_the_safe_alternative_nearest_the_command():
+    """At the wall, both choices draw the same candidates; "command" takes the safe one nearest
+    the command, "goal" the safe one whose fleet ends nearest the goal."""
+    env = _wall_env()
+    picks = {}
+    for choice in ("goal", "command"):
+        obs, _ = env.reset(seed=0)
+        shield = Shield(FullAhead(), mode="brake", choice=choice)
+        shield.reset(env, 0)
+        command = shield.filter.command(FullAhead.act(shield.policy, obs))
+        while shield.filter.is_safe(command):  # up to the first unsafe command: one state
+            obs, *_ = env.step(shield.act(obs))
+            command = shield.filter.command(FullAhead.act(shield.policy, obs))
+        picks[choice] = shield.filter.alternative(command)
+        assert shield.filter.is_safe(picks[choice]) and shield.interventions == 0
+    gap = {k: np.linalg.norm(v - command) for k, v in picks.items()}
+    assert gap["command"] < gap["goal"]
+    assert (
+        "(brake, nearest the command)" in Shield(FullAhead(), mode="brake", choice="command").name
+    )
+
+
+def test_the_command_choice_keeps_a_blind_policy_safe_and_is_set_by_name(tmp_path, capsys):
+    from baselines.policies.shield import shielded
+
+    kwargs = {"scenario": scenario_from_dict(WALL), "max_episode_steps": 120}
+    spec = {"mode": "brake", "choice": "command"}
+    doc = evaluate(FullAhead(), "gcm_env/GCM-v1", [0, 1], kwargs, shield=spec)
+    assert doc["summary"]["violation_rate"] == 0.0 and doc["summary"]["shield_rate"] > 0
+    with pytest.raises(ValueError, match="choice must be one of"):
+        shielded(FullAhead(), {"mode": "brake", "choice": "nearest"})
+    with pytest.raises(ValueError, match="settings are mode and choice"):
+        shielded(FullAhead(), {"mode": "brake", "horizon": 3})
+    out = tmp_path / "c.json"
+    argv = ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0", "-q"]
+    assert (
+        main([*argv, "--shield-mode", "brake", "--shield-choice", "command", "--json", str(out)])
+        == 0
+    )
+    assert (
+        json.loads(out.read_text())["policy"] == "go-to-goal + shield (brake, nearest the command)"
+    )
+    assert main([*argv, "--shield-choice", "near"]) == 2

@@ -1,9 +1,8 @@
 """``gcm evaluate``: one policy, one env id, one episode per seed (:mod:`baselines.data.evaluate`).
 
 * ``gcm evaluate POLICY --env ENV_ID [--env-kwarg KEY=VALUE ...] --seeds A-B [--json OUT]
-  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [--dither SIGMA [--dither-growth G]
-  [--dither-hold H] [--dither-withdraw]]
-  [-q]``. POLICY is
+  [--video OUT.mp4] [--shield] [--shield-mode hold|brake] [--shield-choice goal|command]
+  [--dither SIGMA [--dither-growth G] [--dither-hold H] [--dither-withdraw]] [-q]``. POLICY is
   ``expert``, a controller (``go-to-goal``, ``gradient``, ``potential-field``, ``predictive-field``,
   ``predictive-detour``) or a policy saved by ``train/`` (``models/NAME`` or its
   ``policy.pt``). ``--seeds`` takes ``A-B`` (inclusive), a comma list, or both
@@ -14,7 +13,9 @@
   ``--shield`` wraps POLICY in the safety filter (:mod:`baselines.policies.shield`): each row
   gains ``shield_interventions``, the summary ``shield_rate`` (replaced steps / all steps);
   ``--shield-mode brake`` (implies ``--shield``) checks the action for one step and then
-  braking to a stop instead of the action held for 8 steps. ``--dither SIGMA`` adds random
+  braking to a stop instead of the action held for 8 steps; ``--shield-choice command``
+  (implies ``--shield``) replaces an unsafe action by the safe alternative nearest to it
+  instead of the one whose fleet ends nearest the goal. ``--dither SIGMA`` adds random
   pushes of that standard deviation to the robots that have stalled
   (:mod:`baselines.policies.dither`; the shield, if any, checks the pushed command): rows gain
   ``dither_steps``, the summary ``dither_rate``; ``--dither-growth G`` lets a robot's push grow
@@ -100,6 +101,14 @@ def add_evaluate_command(sub: Any) -> None:
         "default) or brake (the action for one step, then braking to a stop)",
     )
     p.add_argument(
+        "--shield-choice",
+        choices=("goal", "command"),
+        default=None,
+        help="the shield's replacement for an unsafe action (implies --shield): the safe "
+        "alternative whose fleet ends nearest the goal (goal, the default) or the one nearest "
+        "the action itself (command, the minimally invasive choice)",
+    )
+    p.add_argument(
         "--dither",
         type=_positive_float,
         default=None,
@@ -174,7 +183,7 @@ def record_video(
     env_kwargs: dict,
     seed: int,
     out: str,
-    shield: bool | str = False,
+    shield: Any = False,
     dither: float | dict | None = None,
 ) -> None:
     """Render one episode of the policy (shielded if ``shield``, pushed if ``dither``, as
@@ -217,7 +226,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         policy = ExpertPolicy(ExpertConfig().with_overrides(dict(args.expert)))
         policy.name = "expert " + " ".join(f"{k}={v}" for k, v in args.expert)
-    shield = args.shield_mode or args.shield
+    shield: Any = args.shield_mode or args.shield
+    if args.shield_choice is not None:
+        shield = {"mode": args.shield_mode or "hold", "choice": args.shield_choice}
     dither: Any = args.dither
     settings = {
         "growth": args.dither_growth,

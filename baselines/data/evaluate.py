@@ -163,7 +163,7 @@ class SavedPolicy:
 
 def wrapped(
     policy: Policy,
-    shield: bool | str | None,
+    shield: bool | str | Mapping[str, str] | None,
     dither: float | Mapping[str, float] | None = None,
 ) -> Policy:
     """``policy`` with stalled robots' pushes (``dither``: their standard deviation, or the
@@ -330,12 +330,13 @@ def evaluate(
     env_kwargs: Mapping[str, Any] | None = None,
     *,
     on_episode: Callable[[dict[str, Any]], None] | None = None,
-    shield: bool | str = False,
+    shield: bool | str | Mapping[str, str] = False,
     dither: float | Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """Run ``policy`` for one episode per seed on ``gymnasium.make(env_id, **env_kwargs)``
     (behind the :class:`~baselines.policies.shield.Shield` when ``shield``: ``True`` or
-    ``"hold"``, or ``"brake"`` for its braking check; with ``dither`` (a standard deviation, or
+    ``"hold"``, or ``"brake"`` for its braking check, or a mapping of its settings such as
+    ``{"mode": "brake", "choice": "command"}``; with ``dither`` (a standard deviation, or
     the keyword arguments of :class:`~baselines.policies.dither.StallDither`), stalled robots
     get random pushes, which the shield then checks).
 

@@ -274,28 +274,45 @@ class SafetyFilter:
       ends nearest the goal.
     * ``"brake"`` (a backup check, as in predictive safety filters: Wabersich and Zeilinger,
       Automatica 2021): the command for one step, then the zero command until every robot has
-      stopped (``ceil(v_max / (a_max dt)) + 1`` steps under the acceleration bound); an unsafe
-      command is replaced by the safe alternative nearest to it. Braking from a state this
-      check accepted is the rest of a path it found safe, and a stopped fleet in a static
-      world stays as it is, so from a valid start at rest no episode can break a requirement
-      while the prediction is exact (``kinematic3d``); ``horizon`` is not used.
+      stopped (``ceil(v_max / (a_max dt)) + 1`` steps under the acceleration bound). Braking
+      from a state this check accepted is the rest of a path it found safe, and a stopped fleet
+      in a static world stays as it is, so from a valid start at rest no episode can break a
+      requirement while the prediction is exact (``kinematic3d``); ``horizon`` is not used.
+
+    Which alternative replaces an unsafe command (``choice``): the one whose first bad step is
+    latest, and among those
+
+    * ``"goal"`` (the default, the teachers' rule): the one whose fleet ends nearest the goal;
+    * ``"command"``: the one nearest the command itself (Euclidean, over the fleet's action),
+      the minimally invasive choice of predictive safety filters. It keeps the direction of the
+      policy's command, and of a push on it, where the goal rule pulls a fleet held at
+      ``lambda2_min`` back toward the goal, into the standstill it is in.
 
     Args:
         horizon: prediction steps (of the env's ``dt``) of ``"hold"``.
         candidates: random alternatives predicted when the command is unsafe.
         sigma: standard deviation of their perturbation, in action units.
         mode: ``"hold"`` or ``"brake"``.
+        choice: ``"goal"`` or ``"command"``.
     """
 
     MODES = ("hold", "brake")
+    CHOICES = ("goal", "command")
 
     def __init__(
-        self, horizon: int = 8, candidates: int = 64, sigma: float = 0.8, mode: str = "hold"
+        self,
+        horizon: int = 8,
+        candidates: int = 64,
+        sigma: float = 0.8,
+        mode: str = "hold",
+        choice: str = "goal",
     ) -> None:
         if mode not in self.MODES:
             raise ValueError(f"safety filter mode must be one of {self.MODES}, got {mode!r}")
+        if choice not in self.CHOICES:
+            raise ValueError(f"safety filter choice must be one of {self.CHOICES}, got {choice!r}")
         self.horizon, self.candidates, self.sigma = int(horizon), int(candidates), float(sigma)
-        self.mode = mode
+        self.mode, self.choice = mode, choice
 
     def reset(self, sim: Any, model: GCMModel, seed: int | None = None) -> None:
         """Attach to the env's simulation (just reset) and the GCM model of its scenario."""
@@ -342,6 +359,8 @@ class SafetyFilter:
         )
         options = np.clip(options, -1.0, 1.0)
         first, dist = self.predict(options)
+        if self.choice == "command":
+            dist = np.linalg.norm((options - command).reshape(len(options), -1), axis=1)
         best = int(np.lexsort((dist, -first))[0])  # latest first bad step, then nearest
         return options[best]
 

@@ -19,6 +19,7 @@ controllers); its randomness (the filter's candidates) comes from the episode's 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -34,9 +35,11 @@ class Shield:
 
     Args:
         policy: any object with ``reset(env, seed)`` and ``act(obs) -> action``.
-        horizon, candidates, sigma, mode: the :class:`SafetyFilter`'s settings (``mode``:
-            ``"hold"``, the command held for ``horizon`` steps, or ``"brake"``, the command for
-            one step and then braking to a stop, the less intrusive check).
+        horizon, candidates, sigma, mode, choice: the :class:`SafetyFilter`'s settings
+            (``mode``: ``"hold"``, the command held for ``horizon`` steps, or ``"brake"``, the
+            command for one step and then braking to a stop, the less intrusive check;
+            ``choice``: the replacement whose fleet ends nearest the goal, ``"goal"``, or the
+            one nearest the command, ``"command"``).
 
     Attributes:
         interventions: steps of the current episode whose action the filter replaced.
@@ -55,12 +58,16 @@ class Shield:
         candidates: int = 64,
         sigma: float = 0.8,
         mode: str = "hold",
+        choice: str = "goal",
     ) -> None:
         self.policy = policy
-        self.filter = SafetyFilter(horizon, candidates, sigma, mode)
+        self.filter = SafetyFilter(horizon, candidates, sigma, mode, choice)
         inner = getattr(policy, "name", type(policy).__name__)
         #: what the shield adds to a policy's name in results
-        self.suffix = " + shield" + ("" if mode == "hold" else f" ({mode})")
+        notes = ([] if mode == "hold" else [mode]) + (
+            [] if choice == "goal" else ["nearest the command"]
+        )
+        self.suffix = " + shield" + (f" ({', '.join(notes)})" if notes else "")
         self.name = inner + self.suffix
         self.interventions = 0
         self.fallbacks = 0
@@ -91,12 +98,24 @@ class Shield:
         return self.filter.alternative(command).astype(np.float32).reshape(-1)
 
 
-def shielded(policy: Any, shield: bool | str | None) -> Any:
+def shielded(policy: Any, shield: bool | str | Mapping[str, str] | None) -> Any:
     """``policy`` as it is (``shield`` False or None) or behind a :class:`Shield`: ``True`` is
-    the ``"hold"`` check, a string names the mode (``"hold"`` or ``"brake"``)."""
+    the ``"hold"`` check, a string names the mode (``"hold"`` or ``"brake"``), a mapping gives
+    the :class:`Shield`'s keyword arguments (``{"mode": "brake", "choice": "command"}``)."""
     if shield is None or shield is False:
         return policy
-    mode = "hold" if shield is True else shield
+    if isinstance(shield, Mapping):
+        unknown = set(shield) - {"mode", "choice"}
+        if unknown:
+            raise ValueError(f"shield settings are mode and choice, got {sorted(unknown)}")
+        mode, choice = shield.get("mode", "hold"), shield.get("choice", "goal")
+    else:
+        mode, choice = ("hold" if shield is True else shield), "goal"
     if mode not in SafetyFilter.MODES:
-        raise ValueError(f"shield must be a bool or one of {SafetyFilter.MODES}, got {shield!r}")
-    return Shield(policy, mode=mode)
+        raise ValueError(
+            f"shield must be a bool, one of {SafetyFilter.MODES} or a mapping of mode and "
+            f"choice, got {shield!r}"
+        )
+    if choice not in SafetyFilter.CHOICES:
+        raise ValueError(f"shield choice must be one of {SafetyFilter.CHOICES}, got {choice!r}")
+    return Shield(policy, mode=mode, choice=choice)
