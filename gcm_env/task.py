@@ -340,6 +340,14 @@ class TaskConfig:
             raise the fleet's connectivity, as connectivity-maintenance controllers follow it
             (a distributed power iteration estimates it from the Fiedler vector). Global
             knowledge, so not with ``local_only``; the world then also measures the gradient.
+        connected_feature: the centralised observation gains ``connected``, 1.0 while
+            ``lambda2 >= lambda2_min`` has held at every step of the episode so far, else 0.0,
+            last. With ``success_needs_connectivity`` the goal pays its bonus only if it holds,
+            so without it the centralised observation does not determine the return (two
+            fleets in the same place, one that dipped below ``lambda2_min`` on the way and one
+            that did not, expect returns ``success_bonus`` apart) and a critic cannot value the
+            dip when it happens. The episode's memory, so :meth:`Task.observe` then needs it.
+            The per-robot observations are unchanged.
     """
 
     w_cost: float = 1.0
@@ -360,6 +368,7 @@ class TaskConfig:
     near_goal_range: float = 0.0
     cost_feature: bool = False
     gradient_feature: bool = False
+    connected_feature: bool = False
 
     @classmethod
     def v1(cls, horizon: int, **overrides) -> TaskConfig:
@@ -417,7 +426,7 @@ class TaskConfig:
                 "TaskConfig.progress_scale must be 'metre' or 'start_distance', got "
                 f"{self.progress_scale!r}"
             )
-        for name in ("local_only", "cost_feature", "gradient_feature"):
+        for name in ("local_only", "cost_feature", "gradient_feature", "connected_feature"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(
                     f"TaskConfig.{name} must be true or false, got {getattr(self, name)!r}"
@@ -574,6 +583,7 @@ class Task:
             ("alpha", n),
             ("lambda2", 1),
             ("adjacency", n_pairs),
+            *((("connected", 1),) if cfg.connected_feature else ()),
         )
         self.obs_dim = sum(k for _, k in self.obs_layout)
         self.agent_obs_layout: tuple[tuple[str, int], ...] = (
@@ -624,8 +634,11 @@ class Task:
             1.0 / self.ray_range,
         )
 
-    def observe(self, s: WorldState) -> np.ndarray:
+    def observe(self, s: WorldState, connected: np.ndarray | None = None) -> np.ndarray:
         """Centralised observation (*b, obs_dim), float32, every entry in [-1, 1].
+
+        ``connected`` (shape ``*b``, the :class:`EpisodeTrack`'s) is needed with
+        ``TaskConfig.connected_feature`` and ignored without it.
 
         Layout (``extent = bounds.max - bounds.min``, per axis; robot order as in the scenario;
         pairs ``i < j`` in row-major order):
@@ -642,6 +655,9 @@ class Task:
         ``alpha``           N            ``alpha_i`` (0: hard violation)
         ``lambda2``         1            ``lambda2 / N``
         ``adjacency``       N(N-1)/2     ``A_ij`` for ``i < j``
+        ``connected``       1            1.0 while ``lambda2 >= lambda2_min`` at every step
+                                         so far, else 0.0; only with
+                                         ``TaskConfig.connected_feature``
         ==================  ===========  ===================================================
 
         Every entry is clipped to [-1, 1] (only a robot outside the bounds, on the step that
@@ -659,6 +675,13 @@ class Task:
             s.adjacency.reshape(-1, n, n),
             out,
         )
+        if self.config.connected_feature:
+            if connected is None:
+                raise ValueError(
+                    "TaskConfig.connected_feature: observe() needs the episode's connected flag "
+                    "(EpisodeTrack.connected)"
+                )
+            out[:, -1] = np.asarray(connected, dtype=np.float32).reshape(-1)
         return out.reshape(b + (self.obs_dim,))
 
     def observe_agents(self, s: WorldState) -> np.ndarray:

@@ -243,7 +243,7 @@ class GCMEnv(gym.Env):
         self._done = False
         if self.render_mode == "human":
             self.render()
-        return self._sim.task.observe(state), self._sim.task.info(state)
+        return self._sim.task.observe(state, self._sim.track.connected), self._sim.task.info(state)
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._done:
@@ -259,7 +259,7 @@ class GCMEnv(gym.Env):
                 f"episode longer than the task's horizon ({horizon} steps): the v1 reward bound "
                 "assumes episodes of at most horizon steps; pass horizon= with max_episode_steps="
             )
-        obs = self._sim.task.observe(state)
+        obs = self._sim.task.observe(state, self._sim.track.connected)
         info = self._sim.task.info(state, out)
         if self.render_mode == "human":
             self.render()

@@ -302,7 +302,7 @@ class GCMVectorEnv(VectorEnv):
         self._track = self.task.begin(state, self._track, None if self._track is None else mask)
         self._steps[mask] = 0
         self._done[mask] = False
-        return self.task.observe(state), self._infos(state)
+        return self.task.observe(state, self._track.connected), self._infos(state)
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         a = real_array(actions, "actions")
@@ -346,7 +346,8 @@ class GCMVectorEnv(VectorEnv):
             out.cause[resetting] = 0
             self._steps[resetting] = 0
         self._done = terminated | truncated
-        return self.task.observe(state), reward, terminated, truncated, self._infos(state, out)
+        obs = self.task.observe(state, self._track.connected)
+        return obs, reward, terminated, truncated, self._infos(state, out)
 
     def _step_same(self, a: np.ndarray):
         """One step with same-step autoreset (see the class docstring)."""
@@ -358,7 +359,7 @@ class GCMVectorEnv(VectorEnv):
         truncated = np.zeros(self.num_envs, dtype=bool)
         if self.max_episode_steps is not None:
             truncated = ~terminated & (self._steps >= self.max_episode_steps)
-        obs = self.task.observe(state)
+        obs = self.task.observe(state, self._track.connected)
         infos = self._infos(state, out)
         done = terminated | truncated
         if done.any():
@@ -369,9 +370,9 @@ class GCMVectorEnv(VectorEnv):
             infos["_final_obs"] = done.copy()
             self.dynamics.reset(self._start_configs(done), mask=done)
             fresh = self.world.measure(self.dynamics.q[done])
-            obs[done] = self.task.observe(fresh)
             _replace_rows(state, fresh, done)
             self.task.begin(state, self._track, done)
+            obs[done] = self.task.observe(fresh, self._track.connected[done])
             self._steps[done] = 0
         self._state = state
         return obs, out.reward, terminated, truncated, infos
