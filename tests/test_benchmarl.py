@@ -179,6 +179,22 @@ def test_marl_refuses_bad_env_kwargs_and_init_files(tmp_path):
             build_experiment(Args(task="open", env_kwargs=text, out=str(tmp_path / "x")))
     with pytest.raises(FileNotFoundError, match="no checkpoint file"):
         load_networks(None, str(tmp_path / "missing.pt"))
+    for kw, match in (({"gamma": 1.5}, "--gamma"), ({"gae_lambda": -1.0}, "--gae-lambda")):
+        with pytest.raises(ValueError, match=match):
+            build_experiment(Args(task="open", out=str(tmp_path / "y"), **kw))
+    with pytest.raises(ValueError, match="no GAE"):
+        build_experiment(Args(algorithm="masac", task="open", gae_lambda=0.95, out=str(tmp_path)))
+
+
+def test_marl_passes_the_discount_and_gae_lambda_to_benchmarl(tmp_path):
+    from train.marl import Args, build_experiment
+
+    default = build_experiment(Args(task="open", out=str(tmp_path / "a")))
+    assert default.config.gamma == 0.99 and default.algorithm_config.lmbda == 0.9
+    exp = build_experiment(Args(task="open", gamma=0.999, gae_lambda=0.95, out=str(tmp_path)))
+    assert exp.config.gamma == 0.999 and exp.algorithm_config.lmbda == 0.95
+    gae = exp.algorithm.get_loss_and_updater("agents")[0].value_estimator
+    assert float(gae.gamma) == pytest.approx(0.999) and float(gae.lmbda) == pytest.approx(0.95)
 
 
 def _tiny_experiment(folder) -> list[str]:

@@ -62,6 +62,13 @@ class Args:
     """on-policy minibatch iterations per batch (BenchMARL's on_policy_n_minibatch_iters)"""
     lr: float = 5e-5
     """learning rate"""
+    gamma: float = 0.99
+    """discount factor (BenchMARL's default 0.99). With the v1 reward, 0.99 prefers reaching
+    the goal fast without connectivity to reaching it connected in the planner's time: the
+    expert's Academic episodes (250-350 steps) are worth 4-8 discounted, the fast split
+    fleet's (100 steps) 6; 0.999 puts them at 43-48 against 9"""
+    gae_lambda: float = 0.0
+    """GAE's lambda of the on-policy algorithms (0: the algorithm's YAML, 0.9 for MAPPO)"""
     optimizer_steps: int = 1000
     """off-policy gradient steps per collected batch (BenchMARL's off_policy_n_optimizer_steps)"""
     max_steps: int = 0
@@ -207,6 +214,9 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
     cfg = ExperimentConfig.get_from_yaml()
     cfg.max_n_frames = int(args.frames)
     cfg.lr = float(args.lr)
+    if not 0.0 < args.gamma <= 1.0:
+        raise ValueError(f"--gamma: must be in (0, 1], got {args.gamma!r}")
+    cfg.gamma = float(args.gamma)
     cfg.on_policy_collected_frames_per_batch = cfg.off_policy_collected_frames_per_batch = int(
         args.frames_per_batch
     )
@@ -231,9 +241,16 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
         critic = MlpConfig.get_from_yaml()  # MAPPO's critic reads the flat state
     else:
         actor = critic = model.get_from_yaml()
+    algorithm = configs[name].get_from_yaml()
+    if args.gae_lambda:
+        if not hasattr(algorithm, "lmbda"):
+            raise ValueError(f"--gae-lambda: {args.algorithm} has no GAE (an off-policy algorithm)")
+        if not 0.0 < args.gae_lambda <= 1.0:
+            raise ValueError(f"--gae-lambda: must be in (0, 1], got {args.gae_lambda!r}")
+        algorithm.lmbda = float(args.gae_lambda)
     return Experiment(
         task=task,
-        algorithm_config=configs[name].get_from_yaml(),
+        algorithm_config=algorithm,
         model_config=actor,
         critic_model_config=critic,
         seed=int(args.seed),
