@@ -34,6 +34,10 @@ w_margin]``. Hence, whatever the start:
   w_action``: no progress pays for the violation it led to.
 
 :meth:`TaskConfig.reward_bound_holds` checks both; the v1 defaults give 50 > 27.1 and 25 > 16.1.
+Both are bounds on the undiscounted return. A learner's discount can reverse the first: at
+``gamma = 0.99`` the planner expert's connected Academic episodes (250-350 steps) are worth
+4.2-7.7, a split fleet's 100-step ``goal_without_connectivity`` 6.0, so train these
+1000-step tasks with ``gamma`` near ``1 - 1/H`` (docs/rl.md: MAPPO solves Academic at 0.999).
 
 An episode terminates on a **violation** of a hard requirement of the GCM model (docs/gcm-model.md,
 section 2), as the model itself defines it (:meth:`~gcm_env.connectivity.GCMModel.violations`): a
