@@ -63,10 +63,8 @@ class Args:
     lr: float = 5e-5
     """learning rate"""
     gamma: float = 0.99
-    """discount factor (BenchMARL's default 0.99). With the v1 reward, 0.99 prefers reaching
-    the goal fast without connectivity to reaching it connected in the planner's time: the
-    expert's Academic episodes (250-350 steps) are worth 4-8 discounted, the fast split
-    fleet's (100 steps) 6; 0.999 puts them at 43-48 against 9"""
+    """discount factor (BenchMARL's default 0.99, under which a fast split fleet outscores the
+    expert's connected Academic episodes; MAPPO solves Academic at 0.999: docs/rl.md)"""
     gae_lambda: float = 0.0
     """GAE's lambda of the on-policy algorithms (0: the algorithm's YAML, 0.9 for MAPPO)"""
     optimizer_steps: int = 1000

@@ -235,8 +235,8 @@ class GCMParallelEnv(ParallelEnv):
         """The centralised observation (``state_space``) of the current step."""
         if self._sim.state is None:
             raise RuntimeError("call reset() before state()")
-        sim = self._sim
-        return sim.task.observe(sim.state, None if sim.track is None else sim.track.connected)
+        sim = self._sim  # reset() sets the state and its episode track together
+        return sim.task.observe(sim.state, sim.track.connected)
 
     def _per_agent(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         return {a: obs[i] for i, a in enumerate(self.possible_agents) if a in self.agents}
