@@ -158,6 +158,20 @@ def test_mappo_runs_on_randomforest_over_the_sync_vector_env(tmp_path):
     assert result["frames"] == 600 and Path(result["policy"]).is_file()
 
 
+def test_masac_actor_is_exported_and_runs_under_gcm_evaluate(tmp_path):
+    """The off-policy MASAC's actor (an MLP with a TanhNormal head, as MAPPO's) is exported
+    too: export_actor checks it against BenchMARL's deterministic actions; gcm evaluate runs it."""
+    from baselines.data.evaluate import evaluate
+    from train.marl import train_one
+
+    args = tiny_args(algorithm="masac", optimizer_steps=5, out=str(tmp_path / "masac"))
+    result = train_one(args)
+    saved = torch.load(result["policy"], weights_only=False)
+    assert saved["meta"]["method"] == "masac" and saved["meta"]["view"] == "per_robot"
+    report = evaluate(str(tmp_path / "masac"), "gcm_env/Open-v1", seeds=[2_000_000])
+    assert report["episodes"][0]["steps"] >= 1
+
+
 def test_mappo_with_benchmarl_gnn_model_runs_on_our_task(tmp_path):
     """BenchMARL's GNN actor (torch-geometric, in the marl extra) on OPEN: it trains and
     evaluates; only MLP actors are exported (no policy.pt)."""

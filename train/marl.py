@@ -278,6 +278,11 @@ def load_networks(experiment: Any, checkpoint: str) -> None:
 
 # -------------------------------------------------------------------- the export
 
+# BenchMARL's algorithms whose actor is an MLP with a TanhNormal head (loc, then scale): the
+# deterministic action is the squashed loc, which export_actor copies. MADDPG's and IDDPG's
+# actors (a TanhDelta head) and GNN actors are not exported.
+TANH_NORMAL_ACTORS = ("mappo", "ippo", "masac", "isac")
+
 
 def export_actor(experiment: Any) -> Any:
     """The deterministic actor of a BenchMARL experiment with a shared MLP actor and a
@@ -356,7 +361,7 @@ def train_one(args: Args) -> dict:
         "exported": exported,
         "folder": str(experiment.folder_name),
     }
-    if args.model == "mlp" and args.algorithm.lower() in ("mappo", "ippo"):
+    if args.model == "mlp" and args.algorithm.lower() in TANH_NORMAL_ACTORS:
         net = export_actor(experiment)
         meta = {"view": "per_robot", "method": args.algorithm.lower(), "command": command_line()}
         meta["exported"] = {"which": args.export, **(exported or {})}
