@@ -39,6 +39,27 @@ def test_ppo_script_runs(tmp_path, vec):
     assert any((out / "tb").rglob("events.out.tfevents.*"))
 
 
+def test_ppo_policy_names_the_env_kwargs_it_was_trained_with(tmp_path):
+    """With connected_feature the centralised observation is one longer: the policy file keeps
+    the training kwargs (not the curriculum), and gcm evaluate names them when the env differs."""
+    from baselines.data.evaluate import evaluate
+    from baselines.policies.policy_nets import load_policy_file
+
+    out = tmp_path / "flag"
+    kwargs = "{task_config: {connected_feature: true}}"
+    argv = ["--env-id", "gcm_env/Open-v1", *TINY, "--env-kwargs", kwargs, "--curriculum", "true",
+            "--eval-env-kwargs", "{max_episode_steps: 20, task_config: {connected_feature: true}}"]  # fmt: skip
+    done = run("ppo.py", *argv, "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    _, meta = load_policy_file(out / "policy.pt")
+    assert meta["env_kwargs"] == {"task_config": {"connected_feature": True}}
+    flag = {"task_config": {"connected_feature": True}, "max_episode_steps": 5}
+    report = evaluate(str(out), "gcm_env/Open-v1", seeds=[2_000_000], env_kwargs=flag)
+    assert report["episodes"][0]["steps"] == 5
+    with pytest.raises(ValueError, match="trained with env kwargs .*connected_feature"):
+        evaluate(str(out), "gcm_env/Open-v1", seeds=[2_000_000])
+
+
 @pytest.mark.slow
 def test_ppo_with_curriculum(tmp_path):
     out = tmp_path / "cur"

@@ -240,6 +240,8 @@ def train_one(args: Args, setup: Callable[[Any, Args], list] | None = None) -> d
     callbacks = setup(model, args) if setup is not None else []
     meta = {"view": "central", "method": method, "env_id": args.env_id, "seed": args.seed}
     meta["command"] = command_line()
+    # the observation options it was trained with (gcm evaluate names them when they differ)
+    meta["env_kwargs"] = {k: v for k, v in env_kwargs.items() if k != "curriculum"}
 
     # 2. train, with the learning curve
     curve: list[dict] = []
