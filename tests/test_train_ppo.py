@@ -47,8 +47,9 @@ def test_ppo_policy_names_the_env_kwargs_it_was_trained_with(tmp_path):
 
     out = tmp_path / "flag"
     kwargs = "{task_config: {connected_feature: true}}"
+    short = "{max_episode_steps: 20, task_config: {connected_feature: true}}"
     argv = ["--env-id", "gcm_env/Open-v1", *TINY, "--env-kwargs", kwargs, "--curriculum", "true",
-            "--eval-env-kwargs", "{max_episode_steps: 20, task_config: {connected_feature: true}}"]  # fmt: skip
+            "--eval-env-kwargs", short]  # fmt: skip
     done = run("ppo.py", *argv, "--out", str(out))
     assert done.returncode == 0, done.stderr
     _, meta = load_policy_file(out / "policy.pt")
