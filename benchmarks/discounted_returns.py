@@ -31,15 +31,18 @@ def discounted(rewards: np.ndarray, gammas: list[float]) -> dict[float, float]:
 def rollout(env_id: str, spec: str, seed: int, env_kwargs: dict) -> tuple[np.ndarray, str]:
     """The rewards and the end (``termination_cause``, ``""``: time limit) of one episode."""
     env = gym.make(env_id, **env_kwargs)
-    policy = make_policy(spec)
-    obs, _ = env.reset(seed=seed)
-    policy.reset(env, seed)
-    rewards = []
-    while True:
-        obs, r, terminated, truncated, info = env.step(policy.act(obs))
-        rewards.append(r)
-        if terminated or truncated:
-            return np.asarray(rewards), str(info.get("termination_cause", "")) or "time_limit"
+    try:
+        policy = make_policy(spec)
+        obs, _ = env.reset(seed=seed)
+        policy.reset(env, seed)
+        rewards = []
+        while True:
+            obs, r, terminated, truncated, info = env.step(policy.act(obs))
+            rewards.append(r)
+            if terminated or truncated:
+                return np.asarray(rewards), str(info.get("termination_cause", "")) or "time_limit"
+    finally:
+        env.close()
 
 
 def main(argv: list[str] | None = None) -> int:
