@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> None:
         env = gym.make(meta.get("env_id") if central else "gcm_env/RandomForest-v1", **kwargs)
         obs, _ = env.reset(seed=0)
         sim = env.unwrapped.sim
-        x = obs[None] if central else sim.task.observe_agents(sim.state)
+        x = obs[None] if central else sim.task.observe_agents(sim.state, sim.track.connected)
         x = np.asarray(x, dtype=np.float32)
         env.close()
         numpy_us, torch_us = best_us(fast, x, args.repeat), best_us(slow, x, args.repeat)

@@ -352,6 +352,11 @@ class TaskConfig:
             that did not, expect returns ``success_bonus`` apart) and a critic cannot value the
             dip when it happens. The episode's memory, so :meth:`Task.observe` then needs it.
             The per-robot observations are unchanged.
+        agent_connected_feature: the per-robot observations gain ``connected`` too (the same
+            flag, last of the own features): what a robot told ``lambda2`` at every step can
+            remember itself. For learners whose critics read only a robot's own observation
+            (IPPO), which ``connected_feature`` does not reach. Global knowledge like
+            ``lambda2``, so not with ``local_only``; :meth:`Task.observe_agents` then needs it.
     """
 
     w_cost: float = 1.0
@@ -373,6 +378,7 @@ class TaskConfig:
     cost_feature: bool = False
     gradient_feature: bool = False
     connected_feature: bool = False
+    agent_connected_feature: bool = False
 
     @classmethod
     def v1(cls, horizon: int, **overrides) -> TaskConfig:
@@ -430,7 +436,13 @@ class TaskConfig:
                 "TaskConfig.progress_scale must be 'metre' or 'start_distance', got "
                 f"{self.progress_scale!r}"
             )
-        for name in ("local_only", "cost_feature", "gradient_feature", "connected_feature"):
+        for name in (
+            "local_only",
+            "cost_feature",
+            "gradient_feature",
+            "connected_feature",
+            "agent_connected_feature",
+        ):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(
                     f"TaskConfig.{name} must be true or false, got {getattr(self, name)!r}"
@@ -438,6 +450,7 @@ class TaskConfig:
         for name, source in (
             ("cost_feature", "a function of lambda2"),
             ("gradient_feature", "the Fiedler vector's"),
+            ("agent_connected_feature", "the history of lambda2"),
         ):
             if getattr(self, name) and self.local_only:
                 raise ValueError(
@@ -450,7 +463,13 @@ class TaskConfig:
 
 
 #: TaskConfig fields that add or drop per-robot observation features.
-OBSERVATION_OPTIONS = ("local_only", "near_goal_range", "cost_feature", "gradient_feature")
+OBSERVATION_OPTIONS = (
+    "local_only",
+    "near_goal_range",
+    "cost_feature",
+    "gradient_feature",
+    "agent_connected_feature",
+)
 
 
 def observation_options(config: TaskConfig | dict | None) -> dict[str, Any]:
@@ -471,6 +490,7 @@ def optional_own_features(config: TaskConfig | dict | None) -> tuple[tuple[str, 
         *((("near_goal", 3),) if v["near_goal_range"] > 0 else ()),
         *((("gcm_cost", 1),) if v["cost_feature"] else ()),
         *((("lambda2_grad", 3),) if v["gradient_feature"] else ()),
+        *((("connected", 1),) if v["agent_connected_feature"] else ()),
     )
 
 
@@ -608,6 +628,7 @@ class Task:
         self._near_col = start.get("near_goal", -1)
         self._cost_col = start.get("gcm_cost", -1)
         self._grad_col = start.get("lambda2_grad", -1)
+        self._connected_col = start.get("connected", -1)
         # columns between lambda2 (or alpha) and the neighbour slots
         self._slot_gap = sum(k for name, k in optional_own_features(cfg) if name != "lambda2")
 
@@ -688,8 +709,11 @@ class Task:
             out[:, -1] = np.asarray(connected, dtype=np.float32).reshape(-1)
         return out.reshape(b + (self.obs_dim,))
 
-    def observe_agents(self, s: WorldState) -> np.ndarray:
+    def observe_agents(self, s: WorldState, connected: np.ndarray | None = None) -> np.ndarray:
         """Per-robot observations (*b, N, agent_obs_dim), float32, every entry in [-1, 1].
+
+        ``connected`` (shape ``*b``, the :class:`EpisodeTrack`'s) is needed with
+        ``TaskConfig.agent_connected_feature`` and ignored without it.
 
         Robot i sees (``extent`` as in :meth:`observe`; ``D`` the neighbour range):
 
@@ -711,6 +735,9 @@ class Task:
                                    ``TaskConfig.cost_feature``
         ``lambda2_grad`` 3         ``d lambda2 / d p_i * D / N``, clipped to the unit ball;
                                    only with ``TaskConfig.gradient_feature``
+        ``connected``    1         1.0 while ``lambda2 >= lambda2_min`` at every step so far,
+                                   else 0.0; only with
+                                   ``TaskConfig.agent_connected_feature``
         ``neighbours``   5(N-1)    one slot per other robot j, in index order: ``(p_j - p_i)
                                    / D`` (3), ``A_ij`` (1), mask (1); zeros with mask 0 when
                                    ``|p_j - p_i| >= D``
@@ -745,6 +772,14 @@ class Task:
         )
         if self._grad_col >= 0:
             out[:, :, self._grad_col : self._grad_col + 3] = self._gradient_feature(s)
+        if self._connected_col >= 0:
+            if connected is None:
+                raise ValueError(
+                    "TaskConfig.agent_connected_feature: observe_agents() needs the episode's "
+                    "connected flag (EpisodeTrack.connected)"
+                )
+            flag = np.asarray(connected, dtype=np.float32).reshape(-1, 1)
+            out[:, :, self._connected_col] = flag
         return out.reshape(b + (n, self.agent_obs_dim))
 
     def _gradient_feature(self, s: WorldState) -> np.ndarray:

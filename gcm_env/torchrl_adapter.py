@@ -98,7 +98,9 @@ class _SyncFleets(_Fleets):
         self._action_shape = (num_envs, self.n_robots * self.action_dim)
 
     def observe_agents(self) -> np.ndarray:
-        return np.stack([f.sim.task.observe_agents(f.sim.state) for f in self.envs])
+        return np.stack(
+            [f.sim.task.observe_agents(f.sim.state, f.sim.track.connected) for f in self.envs]
+        )
 
     @property
     def curriculum(self):
@@ -131,7 +133,7 @@ class _NativeFleets(_Fleets):
 
     def observe_agents(self) -> np.ndarray:
         # the per-robot rows of the world state the vector env has just measured
-        return self.vec.task.observe_agents(self.vec._state)
+        return self.vec.task.observe_agents(self.vec._state, self.vec._track.connected)
 
     @property
     def curriculum(self):

@@ -92,3 +92,60 @@ def test_observe_refuses_to_guess_the_flag():
         sim.task.observe(sim.state)
     with pytest.raises(ValueError, match="connected_feature must be true or false"):
         TaskConfig(connected_feature="yes")
+
+
+AGENT_KW = {"task_config": {"agent_connected_feature": True}}
+
+
+def _without_flag(rows: np.ndarray, col: int) -> np.ndarray:
+    return np.delete(rows, col, axis=-1)
+
+
+def test_the_agent_flag_is_the_last_own_feature_in_every_robot_row():
+    kw = dict(scenario="open", task_version=1, max_episode_steps=1000)
+    par, plain = gcm_env.parallel_env(**kw, **AGENT_KW), gcm_env.parallel_env(**kw)
+    obs, _ = par.reset(seed=3)
+    ref, _ = plain.reset(seed=3)
+    task = par.unwrapped._sim.task
+    col = task._connected_col
+    names = [name for name, _ in task.agent_obs_layout]
+    assert names[names.index("neighbours") - 1] == "connected"
+    assert task.agent_obs_dim == plain.unwrapped._sim.task.agent_obs_dim + 1
+    a = _split(gymnasium.make("gcm_env/Open-v1"))
+    parts = dict(zip(par.agents, np.split(a, len(par.agents)), strict=True))
+    flags = []
+    for _ in range(40):
+        for agent in par.agents:
+            assert obs[agent] in par.observation_space(agent)
+            assert np.array_equal(_without_flag(obs[agent], col), ref[agent])
+            assert obs[agent][col] == float(par.unwrapped._sim.track.connected)
+        flags.append(obs[par.agents[0]][col])
+        obs, _, term, _, _ = par.step(parts)
+        ref, *_ = plain.step(parts)
+        if any(term.values()):
+            break
+    assert flags[0] == 1.0 and flags[-1] == 0.0
+    assert sorted(flags, reverse=True) == flags
+    # the centralised state is unchanged by the per-robot option
+    assert par.state().shape == plain.state().shape
+
+
+def test_the_torchrl_env_carries_the_agent_flag():
+    pytest.importorskip("torchrl")
+    env = gcm_env.torchrl_env("gcm_env/Open-v1", 2, **AGENT_KW)
+    td = env.reset()
+    vec = env.fleets.vec
+    col = vec.task._connected_col
+    got = td["agents", "observation"].numpy()
+    assert (got[..., col] == 1.0).all()
+    np.testing.assert_array_equal(got, vec.task.observe_agents(vec._state, vec._track.connected))
+
+
+def test_the_agent_flag_is_refused_without_the_track_and_with_local_only():
+    env = gymnasium.make("gcm_env/Open-v1", **AGENT_KW)
+    env.reset(seed=0)
+    sim = env.unwrapped._sim
+    with pytest.raises(ValueError, match="agent_connected_feature"):
+        sim.task.observe_agents(sim.state)
+    with pytest.raises(ValueError, match="agent_connected_feature is global knowledge"):
+        TaskConfig(agent_connected_feature=True, local_only=True)

@@ -370,7 +370,9 @@ def dagger_data(
         done, info, t = False, {}, 0
         while not done:
             label = labeller.act(obs, replan=replan) if name == "expert" else labeller.act(obs)
-            x = obs if view == "central" else sim.task.observe_agents(sim.state)
+            x = obs
+            if view != "central":
+                x = sim.task.observe_agents(sim.state, sim.track.connected)
             x = np.asarray(x, dtype=np.float32)
             if net is None:
                 a = label

@@ -171,7 +171,8 @@ class Fleets:
 
     def observe(self) -> torch.Tensor:
         """(B, N, D) per-robot observations of the current states."""
-        rows = [e.unwrapped.sim.task.observe_agents(e.unwrapped.sim.state) for e in self.envs]
+        sims = [e.unwrapped.sim for e in self.envs]
+        rows = [sim.task.observe_agents(sim.state, sim.track.connected) for sim in sims]
         return torch.as_tensor(np.stack(rows))
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict]]:

@@ -171,7 +171,7 @@ def record_episode(
     sim = env.unwrapped.sim
     lam_min = sim.scenario.gcm.lambda2_min
     obs_l, act_l, rew_l, term_l, trunc_l = [obs], [], [], [], []
-    agent_obs, agent_act = [sim.task.observe_agents(sim.state)], []
+    agent_obs, agent_act = [sim.task.observe_agents(sim.state, sim.track.connected)], []
     infos: dict[str, list] = {k: [] for k in _INFO_KEYS}
     _append_info(infos, info, lam_min)
     terminated = truncated = False
@@ -183,7 +183,7 @@ def record_episode(
         rew_l.append(reward)
         term_l.append(terminated)
         trunc_l.append(truncated)
-        agent_obs.append(sim.task.observe_agents(sim.state))
+        agent_obs.append(sim.task.observe_agents(sim.state, sim.track.connected))
         agent_act.append(np.asarray(action, dtype=np.float32).reshape(sim.n_robots, -1))
         _append_info(infos, info, lam_min)
     info_arrays = {k: np.asarray(v) for k, v in infos.items()}

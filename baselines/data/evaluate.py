@@ -155,7 +155,7 @@ class SavedPolicy:
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self.view != "central":  # per_robot and graph read every robot's own observation
             sim = self._sim
-            obs = sim.task.observe_agents(sim.state)
+            obs = sim.task.observe_agents(sim.state, sim.track.connected)
         x = np.asarray(obs, dtype=np.float32)
         a = self._forward(x[None])[0] if self.view == "central" else self._forward(x)
         return a.reshape(-1)

@@ -190,7 +190,7 @@ class GCMParallelEnv(ParallelEnv):
         )
         self.agents = list(self.possible_agents)
         self._steps = 0
-        obs = self._sim.task.observe_agents(state)
+        obs = self._sim.task.observe_agents(state, self._sim.track.connected)
         team = self._sim.task.info(state)
         if self.render_mode == "human":
             self.render()
@@ -219,7 +219,7 @@ class GCMParallelEnv(ParallelEnv):
         terminated = bool(out.terminated)
         truncated = not terminated and self._steps >= self.max_cycles
         reward = float(out.reward)
-        obs = self._per_agent(sim.task.observe_agents(state))
+        obs = self._per_agent(sim.task.observe_agents(state, sim.track.connected))
         infos = self._infos(sim.task.info(state, out), state.alpha)
         agents = self.agents
         rewards = dict.fromkeys(agents, reward)
