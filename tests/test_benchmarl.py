@@ -211,6 +211,19 @@ def test_marl_passes_the_discount_and_gae_lambda_to_benchmarl(tmp_path):
     assert float(gae.gamma) == pytest.approx(0.999) and float(gae.lmbda) == pytest.approx(0.95)
 
 
+def test_marl_passes_the_entropy_bonus_to_the_loss(tmp_path):
+    from train.marl import Args, build_experiment
+
+    default = build_experiment(Args(task="open", out=str(tmp_path / "a")))
+    assert default.algorithm_config.entropy_coef == 0.0
+    args = Args(algorithm="ippo", task="open", entropy_coef=0.01, out=str(tmp_path))
+    exp = build_experiment(args)
+    loss = exp.algorithm.get_loss_and_updater("agents")[0]
+    assert float(loss.entropy_coeff) == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="no entropy bonus"):
+        build_experiment(dataclasses.replace(args, algorithm="maddpg"))
+
+
 def _tiny_experiment(folder) -> list[str]:
     """BenchMARL command-line overrides of a tiny on-policy experiment saved in ``folder``:
     600-frame batches of 6 fleets, one minibatch pass, no evaluation, csv logs."""

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import os
 import sys
 import time
@@ -67,6 +68,9 @@ class Args:
     expert's connected Academic episodes; MAPPO solves Academic at 0.999: docs/rl.md)"""
     gae_lambda: float = 0.0
     """GAE's lambda of the on-policy algorithms (0: the algorithm's YAML, 0.9 for MAPPO)"""
+    entropy_coef: float = -1.0
+    """entropy bonus of the on-policy algorithms' loss (negative: the algorithm's YAML, 0 for
+    MAPPO and IPPO)"""
     optimizer_steps: int = 1000
     """off-policy gradient steps per collected batch (BenchMARL's off_policy_n_optimizer_steps)"""
     max_steps: int = 0
@@ -246,6 +250,12 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
         if not 0.0 < args.gae_lambda <= 1.0:
             raise ValueError(f"--gae-lambda: must be in (0, 1], got {args.gae_lambda!r}")
         algorithm.lmbda = float(args.gae_lambda)
+    if args.entropy_coef >= 0:
+        if not hasattr(algorithm, "entropy_coef"):
+            raise ValueError(f"--entropy-coef: {args.algorithm} has no entropy bonus to set")
+        if not math.isfinite(args.entropy_coef):
+            raise ValueError(f"--entropy-coef: must be finite, got {args.entropy_coef!r}")
+        algorithm.entropy_coef = float(args.entropy_coef)
     return Experiment(
         task=task,
         algorithm_config=algorithm,
