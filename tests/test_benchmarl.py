@@ -222,6 +222,8 @@ def test_marl_passes_the_entropy_bonus_to_the_loss(tmp_path):
     assert float(loss.entropy_coeff) == pytest.approx(0.01)
     with pytest.raises(ValueError, match="no entropy bonus"):
         build_experiment(dataclasses.replace(args, algorithm="maddpg"))
+    with pytest.raises(ValueError, match="must be finite"):  # not taken for "use the YAML's"
+        build_experiment(dataclasses.replace(args, entropy_coef=float("nan")))
 
 
 def _tiny_experiment(folder) -> list[str]:

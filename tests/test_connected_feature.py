@@ -84,10 +84,15 @@ def test_same_step_autoreset_flags_the_fresh_fleet_connected():
     assert (info["final_obs"][:, -1] == 0.0).all() and (obs[:, -1] == 1.0).all()
 
 
-def test_observe_refuses_to_guess_the_flag():
-    env = gymnasium.make("gcm_env/Open-v1", **KW)
+def _reset_sim(kwargs: dict):
+    """The simulation of an Open-v1 env made with ``kwargs``, just reset."""
+    env = gymnasium.make("gcm_env/Open-v1", **kwargs)
     env.reset(seed=0)
-    sim = env.unwrapped._sim
+    return env.unwrapped._sim
+
+
+def test_observe_refuses_to_guess_the_flag():
+    sim = _reset_sim(KW)
     with pytest.raises(ValueError, match="connected_feature"):
         sim.task.observe(sim.state)
     with pytest.raises(ValueError, match="connected_feature must be true or false"):
@@ -142,9 +147,7 @@ def test_the_torchrl_env_carries_the_agent_flag():
 
 
 def test_the_agent_flag_is_refused_without_the_track_and_with_local_only():
-    env = gymnasium.make("gcm_env/Open-v1", **AGENT_KW)
-    env.reset(seed=0)
-    sim = env.unwrapped._sim
+    sim = _reset_sim(AGENT_KW)
     with pytest.raises(ValueError, match="agent_connected_feature"):
         sim.task.observe_agents(sim.state)
     with pytest.raises(ValueError, match="agent_connected_feature is global knowledge"):

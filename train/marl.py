@@ -250,11 +250,11 @@ def build_experiment(args: Args, curve: list[dict] | None = None):
         if not 0.0 < args.gae_lambda <= 1.0:
             raise ValueError(f"--gae-lambda: must be in (0, 1], got {args.gae_lambda!r}")
         algorithm.lmbda = float(args.gae_lambda)
+    if not math.isfinite(args.entropy_coef):  # checked first: NaN is not negative either
+        raise ValueError(f"--entropy-coef: must be finite, got {args.entropy_coef!r}")
     if args.entropy_coef >= 0:
         if not hasattr(algorithm, "entropy_coef"):
             raise ValueError(f"--entropy-coef: {args.algorithm} has no entropy bonus to set")
-        if not math.isfinite(args.entropy_coef):
-            raise ValueError(f"--entropy-coef: must be finite, got {args.entropy_coef!r}")
         algorithm.entropy_coef = float(args.entropy_coef)
     return Experiment(
         task=task,
