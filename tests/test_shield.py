@@ -244,3 +244,64 @@ def test_the_command_choice_keeps_a_blind_policy_safe_and_is_set_by_name(tmp_pat
         json.loads(out.read_text())["policy"] == "go-to-goal + shield (brake, nearest the command)"
     )
     assert main([*argv, "--shield-choice", "near"]) == 2
+
+
+def _path_by_single_steps(sim, commands, horizon, hold):
+    """The filter's prediction (K, H, N, 4) as it was before the compiled rollout: the
+    kinematic3d step one call at a time, ended once braking has stopped every robot."""
+    from gcm_env.dynamics.kinematic3d import _integrate_kernel
+
+    k, n, _ = commands.shape
+    hold = horizon if hold is None else hold
+    q = np.repeat(sim.state.q[None], k, axis=0).reshape(-1, 4)
+    v = np.repeat(sim.dynamics.velocity[None], k, axis=0).reshape(-1, 3).astype(np.float64)
+    w = np.repeat(sim.dynamics.yaw_rate[None], k, axis=0).reshape(-1).astype(np.float64)
+    c = commands.reshape(-1, 4).copy()
+    out = []
+    for t in range(horizon):
+        _integrate_kernel(q, v, w, c if t < hold else np.zeros_like(c), *sim.dynamics._kernel_args)
+        out.append(q.reshape(k, n, 4).copy())
+        if t >= hold and not v.any():
+            break
+    return np.stack(out, axis=1)
+
+
+@pytest.mark.parametrize("mode", ["brake", "hold"])
+def test_the_prediction_and_its_first_bad_step_are_the_step_by_step_ones(mode):
+    """The compiled rollout gives the configurations of single kinematic3d steps, bit for bit,
+    ending where braking has stopped the fleet; the first bad step read from the model's
+    validity flag is the one read from its violations and lambda2 (RandomForest-v1, 6 robots,
+    random commands from moving fleets, and random walks that hit trees, each other, the
+    bounds and low lambda2)."""
+    from baselines.policies.controllers import SafetyFilter, _predict_configs
+    from gcm_env.connectivity import GCMModel
+
+    env = gym.make("gcm_env/RandomForest-v1", start_noise=0.1, generator_kwargs={"n_robots": 6})
+    env.reset(seed=5)
+    sim = env.unwrapped.sim
+    model = GCMModel.from_scenario(sim.scenario)
+    filt = SafetyFilter(mode=mode)
+    filt.reset(sim, model, 0)
+    rng = np.random.default_rng(1)
+    lengths, firsts = set(), set()
+    for _ in range(20):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset(seed=int(rng.integers(100)))
+        commands = rng.uniform(-1, 1, (16, sim.n_robots, 4))
+        commands[0] = 0.0  # a braking fleet: its path ends early once it has stopped
+        path = _predict_configs(sim, commands, filt._steps, filt._hold)
+        want = _path_by_single_steps(sim, commands, filt._steps, filt._hold)
+        assert path.shape == want.shape and np.array_equal(path, want)
+        lengths.add(path.shape[1])
+        walks = sim.state.q + np.cumsum(rng.normal(0.0, 0.4, (16, filt._steps) + path.shape[2:]), 1)
+        for p in (path, walks):
+            lam = model.evaluate_state(p)[0]
+            broken = np.any(model.violations(p), axis=0).any(-1)
+            bad = broken | (lam < model.params.lambda2_min)
+            first = np.where(bad.any(1), np.argmax(bad, 1) + 1, filt._steps + 1)
+            assert np.array_equal(filt._first_bad(p), first)
+            firsts.update(first.tolist())
+    assert len(firsts) > 5  # early, late and no bad steps
+    # braking paths end once the fleet has stopped; a held command flies the whole horizon
+    assert len(lengths) > 1 if mode == "brake" else lengths == {filt._steps}

@@ -337,8 +337,8 @@ class SafetyFilter:
 
     def is_safe(self, command: np.ndarray) -> bool:
         """Whether the fleet stays valid over the check of ``mode`` under ``command`` (N, A)."""
-        first, _ = self.predict(np.asarray(command, dtype=np.float64)[None])
-        return bool(first[0] > self._steps)
+        path = self._path(np.asarray(command, dtype=np.float64)[None])
+        return bool(self._first_bad(path)[0] > self._steps)
 
     def filter(self, command: np.ndarray) -> tuple[np.ndarray, bool]:
         """``(command, False)`` when ``command`` (N, A), float64, is predicted safe, else
@@ -368,15 +368,23 @@ class SafetyFilter:
         """For K commands (K, N, A) under the check of ``mode``: the first predicted step that
         breaks a hard requirement or has ``lambda2 < lambda2_min`` (past the last step: none),
         and the distance of the fleet's final centroid to the goal's, each (K,)."""
-        model = self._model
-        path = _predict_configs(self._sim, commands, self._steps, self._hold)  # (K, H, N, 4)
-        lam, _, _ = model.evaluate_state(path)
-        obstacle, robot, outside = model.violations(path)
-        bad = obstacle.any(-1) | robot.any(-1) | outside.any(-1)
-        bad |= lam < model.params.lambda2_min
-        first = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, self._steps + 1)
+        path = self._path(commands)
         centre = path[:, -1, :, :3].mean(axis=1)
-        return first, np.linalg.norm(centre - self._goal_centre, axis=-1)
+        return self._first_bad(path), np.linalg.norm(centre - self._goal_centre, axis=-1)
+
+    def _path(self, commands: np.ndarray) -> np.ndarray:
+        """The predicted configurations (K, H, N, 4) of K commands (K, N, A) under ``mode``."""
+        return _predict_configs(self._sim, commands, self._steps, self._hold)
+
+    def _first_bad(self, path: np.ndarray) -> np.ndarray:
+        """The first step (K,) of each predicted path (K, H, N, 4) that is invalid, counted
+        from 1 (``steps + 1``: none). Invalid is the model's validity flag: a hard requirement
+        broken (a factor of some alpha_i at 0, the same zeros ``GCMModel.violations`` flags) or
+        out of bounds, or ``lambda2 < lambda2_min``."""
+        valid = self._model.evaluate_state(path)[2]
+        first = np.argmin(valid, axis=1) + 1  # the first False (0 where all are True)
+        first[valid.all(axis=1)] = self._steps + 1
+        return first
 
 
 @dataclass
@@ -492,7 +500,7 @@ def _predict_configs(
     planar drives' set point is the commanded world-frame velocity (holonomic) or the forward
     speed along the predicted heading (diff drive); contacts are ignored.
     """
-    from gcm_env.dynamics.kinematic3d import _integrate_kernel
+    from gcm_env.dynamics.kinematic3d import _integrate_kernel, rollout_kernel
 
     dyn = sim.dynamics
     k, n, a_dim = commands.shape
@@ -501,16 +509,11 @@ def _predict_configs(
     v = np.repeat(np.asarray(dyn.velocity, dtype=np.float64)[None], k, axis=0).reshape(-1, 3)
     w = np.repeat(np.asarray(dyn.yaw_rate, dtype=np.float64)[None], k, axis=0).reshape(-1)
     c = np.ascontiguousarray(commands.reshape(-1, a_dim), dtype=np.float64)
+    if a_dim == 4:  # kinematic3d: its own step, every step in one compiled call
+        steps = np.empty((horizon, k * n, 4))
+        done = rollout_kernel(q, v, w, c, hold, steps, *dyn._kernel_args)
+        return steps[:done].reshape(done, k, n, 4).transpose(1, 0, 2, 3)
     out = np.empty((k, horizon, n, 4))
-    if a_dim == 4:  # kinematic3d: its own step
-        for t in range(horizon):
-            if t == hold:
-                c = np.zeros_like(c)
-            _integrate_kernel(q, v, w, c, *dyn._kernel_args)
-            out[:, t] = q.reshape(k, n, 4)
-            if t >= hold and not v.any():  # all stopped (exactly: the last decrement is -v)
-                return out[:, : t + 1]
-        return out
     dt = float(dyn.dt)
     limits = (dt, float(dyn.v_max), dyn.a_max * dt, float(dyn.yaw_rate_max), dyn.yaw_acc_max * dt)
     a = np.zeros((len(c), 4))

@@ -114,11 +114,19 @@ def _graph_forward(net: nn.Module) -> Forward:
             count = np.maximum(degree, 1.0)
             other = other_index(n)
             for (w_i, w_j, w_e), bias, rest, upd in rounds:
-                hj = h @ w_j
-                pre = (h @ w_i)[:, :, None] + hj[:, other] + edge @ w_e + bias
-                m = _run(rest, np.tanh(pre)) * mask
-                pooled = m.sum(2) / count
-                h = h + _run(upd, np.concatenate([h, pooled, scaled], -1))
+                # in place where the sums keep torch's order: ((h_i + h_j) + e_ij) + b, with
+                # the first sum swapped (addition commutes exactly, it does not associate)
+                pre = (h @ w_j)[:, other]
+                pre += (h @ w_i)[:, :, None]
+                pre += edge @ w_e
+                pre += bias
+                m = _run(rest, np.tanh(pre, out=pre))
+                m *= mask
+                pooled = m.sum(2)
+                pooled /= count
+                step = _run(upd, np.concatenate([h, pooled, scaled], -1))
+                step += h
+                h = step
         else:  # a lone robot: the same updates on an empty neighbourhood
             zero = np.zeros_like(h)
             for *_, upd in rounds:

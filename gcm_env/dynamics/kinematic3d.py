@@ -69,6 +69,27 @@ def _integrate_kernel(q, v, w, a, dt, v_max, dv_max, yaw_rate_max, dw_max):
         w[m] += dw
 
 
+@njit(cache=True)
+def rollout_kernel(q, v, w, c, hold, out, dt, v_max, dv_max, yaw_rate_max, dw_max):
+    """Steps of M robots under the command c (M, 4) for ``hold`` steps, then the zero command,
+    into ``out`` (H, M, 4), each step as :func:`_integrate_kernel` takes it; q, v, w are
+    advanced in place. Once braking has stopped every robot (the last velocity decrement is
+    exactly -v) the later steps would all repeat the last: returns how many steps it wrote."""
+    zero = np.zeros_like(c)
+    for t in range(out.shape[0]):
+        _integrate_kernel(q, v, w, c if t < hold else zero, dt, v_max, dv_max, yaw_rate_max, dw_max)
+        out[t] = q
+        if t >= hold:
+            moving = False
+            for m in range(v.shape[0]):
+                if v[m, 0] != 0.0 or v[m, 1] != 0.0 or v[m, 2] != 0.0:
+                    moving = True
+                    break
+            if not moving:
+                return t + 1
+    return out.shape[0]
+
+
 class _KinematicCore:
     """Shared state and integration for any leading batch shape (``()`` or ``(B,)``)."""
 
