@@ -79,14 +79,8 @@ def rollout_kernel(q, v, w, c, hold, out, dt, v_max, dv_max, yaw_rate_max, dw_ma
     for t in range(out.shape[0]):
         _integrate_kernel(q, v, w, c if t < hold else zero, dt, v_max, dv_max, yaw_rate_max, dw_max)
         out[t] = q
-        if t >= hold:
-            moving = False
-            for m in range(v.shape[0]):
-                if v[m, 0] != 0.0 or v[m, 1] != 0.0 or v[m, 2] != 0.0:
-                    moving = True
-                    break
-            if not moving:
-                return t + 1
+        if t >= hold and not v.any():
+            return t + 1
     return out.shape[0]
 
 
