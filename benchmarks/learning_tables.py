@@ -40,7 +40,12 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   those steps apart from the shield's replacements);
 * ``graph-near+dither-grow+brake-cmd`` and ``local+dither-grow+brake-cmd``: the growing push
   behind ``brake`` with the shield's replacement chosen nearest the unsafe action itself
-  (:data:`BRAKE_CMD`) instead of nearest the goal.
+  (:data:`BRAKE_CMD`) instead of nearest the goal; ``graph-near+dither-hold+brake-cmd``: the
+  held push, withdrawn where refused, behind the same shield.
+
+``--density D`` generates forests of D obstacles per square metre instead of the generator's
+0.06 (the graph policies trained on 0.04, 0.06 and 0.08): a result is read back only for the
+env kwargs it ran with, so rows of two densities never mix in one table.
 
 ``--policy ROW=SPEC`` points a row at another policy (a folder, a ``policy.pt`` or a controller
 name) for this run, e.g. ``--policy graph=runs/graph_bc`` to score a new run beside the shipped
@@ -125,6 +130,7 @@ ROWS: dict[str, Row] = {
     "graph-near+dither-grow+brake-cmd": Row(NEAR, BRAKE_CMD, DITHER_GROW),
     "graph-near+dither-hold": Row(NEAR, False, DITHER_HOLD),
     "graph-near+dither-hold+brake": Row(NEAR, "brake", DITHER_HOLD_WITHDRAW),
+    "graph-near+dither-hold+brake-cmd": Row(NEAR, BRAKE_CMD, DITHER_HOLD_WITHDRAW),
     "graph-near2": Row(NEAR2, False),
     "graph-near2+shield": Row(NEAR2, "hold"),
     "graph-near2+dither": Row(NEAR2, False, DITHER),
@@ -202,12 +208,22 @@ def policy_task_config(spec: str) -> dict[str, Any]:
     return dict((meta.get("env_kwargs") or {}).get("task_config") or {})
 
 
-def env_kwargs_for(spec: str, n: int | None, fallback: dict[str, Any]) -> dict[str, Any]:
-    """``gymnasium.make`` kwargs of one row at fleet size ``n`` (None: the scenario's own)."""
+def privileged_task_config() -> dict[str, Any]:
+    """The ``task_config`` of the rows that are not saved policies: the graph policy's."""
+    return policy_task_config(GRAPH) or {"rays": "ring"}
+
+
+def env_kwargs_for(
+    spec: str, n: int | None, fallback: dict[str, Any], density: float | None = None
+) -> dict[str, Any]:
+    """``gymnasium.make`` kwargs of one row at fleet size ``n`` (None: the scenario's own), in
+    forests of ``density`` obstacles per square metre (None: the generator's default)."""
     task = policy_task_config(spec) or fallback
     kwargs: dict[str, Any] = {"start_noise": 0.1}
     if n is not None:
         kwargs["generator_kwargs"] = {"n_robots": n}
+        if density is not None:
+            kwargs["generator_kwargs"]["density"] = float(density)
     if task:
         kwargs["task_config"] = task
     return kwargs
@@ -222,20 +238,30 @@ def run_row(
     cached: bool = False,
     env_id: str = ENV_ID,
     rows: dict[str, Row] | None = None,
+    density: float | None = None,
 ) -> dict | None:
     """The evaluation document of one row and fleet size (from ``out`` if already there for the
-    same seeds and policy; with ``cached``, None when it is not). ``n`` None: ``env_id``'s own
-    fleet (a fixed scenario). ``rows``: the row table (default :data:`ROWS`)."""
+    same seeds, policy and env kwargs; with ``cached``, None when it is not). ``n`` None:
+    ``env_id``'s own fleet (a fixed scenario). ``rows``: the row table (default :data:`ROWS`).
+    ``density``: the generated forests' (None: the generator's default)."""
     from baselines.data.evaluate import evaluate
     from baselines.policies.controllers import CONTROLLERS
 
     spec, shield, dither = (rows or ROWS)[name]
+    kwargs = env_kwargs_for(spec, n, fallback, density)
     folder = out / (f"n{n}" if n is not None else env_id.split("/")[-1])
     path = folder / f"{name.replace('+', '_')}.json"
     if path.is_file():
         doc = json.loads(path.read_text())
         same = doc.get("spec") == spec and _shield_of(doc) == shield
         same = same and doc.get("dither") == dither
+        # the env it ran on: a result in another density's forests is not this row's
+        # (documents that do not say ran at the generator's default)
+        same = same and (
+            doc["env_kwargs"] == json.loads(json.dumps(kwargs))
+            if "env_kwargs" in doc
+            else density is None
+        )
         if same and [r["seed"] for r in doc["episodes"]] == seeds:
             return doc
     if cached:
@@ -244,7 +270,6 @@ def run_row(
     if not named and not _path(spec).exists():
         print(f"learning_tables: {spec} is missing, row {name!r} left out", file=sys.stderr)
         return None
-    kwargs = env_kwargs_for(spec, n, fallback)
     policy = spec if named else str(_path(spec))
     doc = evaluate(policy, env_id, seeds, kwargs, shield=shield, dither=dither)
     doc["row"], doc["spec"], doc["shield"], doc["dither"] = name, spec, shield, dither
@@ -315,6 +340,13 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument("--sizes", default="3,4,6,8,10", help="fleet sizes, comma-separated")
     p.add_argument("--rows", default=",".join(ROWS), help=f"rows, from {', '.join(ROWS)}")
+    p.add_argument(
+        "--density",
+        type=float,
+        default=None,
+        help="obstacles per square metre of the generated forests (default: the generator's, "
+        "0.06; the graph policies trained on 0.04-0.08)",
+    )
     p.add_argument("--out", default="out/learning_tables", help="folder of the results")
     p.add_argument(
         "--env",
@@ -345,18 +377,25 @@ def main(argv: list[str] | None = None) -> None:
             f"learning_tables: unknown rows {unknown} (known: {list(ROWS)}) or a fleet size < 2"
             f" in {sizes}"
         )
+    generated = args.env == ENV_ID
+    if args.density is not None and not (generated and 0.0 < args.density < float("inf")):
+        raise SystemExit(
+            f"learning_tables: --density must be a positive number of obstacles per square "
+            f"metre, for {ENV_ID} only; got {args.density} with --env {args.env}"
+        )
     table_rows = parse_overrides(args.policy)
     out = Path(args.out)
-    fallback = policy_task_config(GRAPH) or {"rays": "ring"}
+    fallback = privileged_task_config()
     head = commit()
     load0 = os.getloadavg()[0]
     sections = []
-    generated = args.env == ENV_ID
     for n in sizes if generated else [None]:
         docs = {}
         for name in rows:
             row_seeds = expert_seeds if name == "expert" else seeds
-            doc = run_row(name, n, row_seeds, out, fallback, args.cached, args.env, table_rows)
+            doc = run_row(
+                name, n, row_seeds, out, fallback, args.cached, args.env, table_rows, args.density
+            )
             if doc is not None:
                 docs[name] = doc
                 s = doc["summary"]
@@ -365,7 +404,9 @@ def main(argv: list[str] | None = None) -> None:
     text = (
         f"Commit {head}; {len(seeds)} seeds ({args.seeds}"
         + (f"; the expert {len(expert_seeds)}: {args.expert_seeds}" if args.expert_seeds else "")
-        + f"), `{args.env}`, `start_noise=0.1`; load "
+        + f"), `{args.env}`, `start_noise=0.1`"
+        + (f", density {args.density:g}" if args.density is not None and generated else "")
+        + "; load "
         f"{load0:.1f} at start, {os.getloadavg()[0]:.1f} at end.\n"
         f"`{command_line('learning_tables.py', argv)}`\n\n" + "\n\n".join(sections) + "\n"
     )

@@ -161,3 +161,41 @@ def test_a_brake_result_is_not_a_command_choice_rows(tmp_path):
     path.write_text(json.dumps({**doc, "shield": lt.BRAKE_CMD}))
     lt.main([*argv, "--rows", "graph-near+dither-grow+brake-cmd"])
     assert "| graph-near+dither-grow+brake-cmd (" in (tmp_path / "table.md").read_text()
+
+
+def test_a_cached_result_in_other_forests_is_not_this_rows(tmp_path):
+    """--density: a result read back must have run on the same env kwargs (a default-density
+    result, or one without env kwargs, never stands in for a denser forest's row)."""
+    (tmp_path / "n4").mkdir()
+    path = tmp_path / "n4" / "expert.json"
+    argv = ["--seeds", "1", "--sizes", "4", "--rows", "expert", "--out", str(tmp_path), "--cached"]
+    default = {
+        **_doc([1], 1.0, 2.0, row="expert"),
+        "env_kwargs": lt.env_kwargs_for("expert", 4, lt.privileged_task_config()),
+    }
+    path.write_text(json.dumps(default))
+    lt.main(argv)
+    assert "| expert (" in (tmp_path / "table.md").read_text()
+    lt.main([*argv, "--density", "0.1"])
+    text = (tmp_path / "table.md").read_text()
+    assert "| expert (" not in text and "density 0.1;" in text
+    dense = {
+        **default,
+        "env_kwargs": lt.env_kwargs_for("expert", 4, lt.privileged_task_config(), 0.1),
+    }
+    assert dense["env_kwargs"]["generator_kwargs"] == {"n_robots": 4, "density": 0.1}
+    path.write_text(json.dumps(dense))
+    lt.main([*argv, "--density", "0.1"])
+    assert "| expert (" in (tmp_path / "table.md").read_text()
+    lt.main(argv)
+    assert "| expert (" not in (tmp_path / "table.md").read_text()
+    path.write_text(json.dumps(_doc([1], 1.0, 2.0, row="expert")))  # no env kwargs: the default
+    lt.main([*argv, "--density", "0.1"])
+    assert "| expert (" not in (tmp_path / "table.md").read_text()
+
+
+@pytest.mark.parametrize("extra", [["--density", "0"], ["--density", "-1"],
+                                   ["--density", "0.1", "--env", "gcm_env/Forest-v1"]])  # fmt: skip
+def test_a_bad_density_is_refused(tmp_path, extra):
+    with pytest.raises(SystemExit, match="--density must be a positive number"):
+        lt.main(["--seeds", "1", "--sizes", "4", "--out", str(tmp_path), "--cached", *extra])
