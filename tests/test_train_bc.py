@@ -316,3 +316,33 @@ def test_a_teacher_per_fleet_size(tmp_path):
         expert_settings({}, "{max_plan: 2}")
     with pytest.raises(ValueError, match="--expert-kwargs"):
         expert_settings({}, "[1, 2]")
+
+
+def test_a_saved_policy_teaches_a_smaller_network(tmp_path):
+    """--teacher models/NAME (distillation): the saved policy drives the first episodes and
+    labels every state with its own action; the student may be of another width."""
+    sys.path.insert(0, str(ROOT))
+    from baselines.data.evaluate import SavedPolicy
+    from train.bc import Args, make_teacher, teacher_dataset, train_one
+
+    def args(teacher: str, out: str, width: int) -> Args:
+        return Args(
+            dataset="", teacher=teacher, teacher_episodes=2, view="graph",
+            eval_env="gcm_env/RandomForest-v1", eval_env_kwargs="{max_episode_steps: 5}",
+            fleet_sizes="3", densities="0.02", dagger_max_steps=5, epochs=1, batch_size=4,
+            hidden=(width,), rounds=2, dagger_rounds=1, dagger_episodes=1, dagger_epochs=1,
+            eval_episodes=1, out=str(tmp_path / out),
+        )  # fmt: skip
+
+    train_one(args("potential-field", "big", 8))
+    teacher = str(tmp_path / "big")
+    data = teacher_dataset(args(teacher, "small", 4), "gcm_env/RandomForest-v1", {})
+    (group,) = data["groups"].values()
+    policy = SavedPolicy(teacher)
+    labels = [policy._forward(x) for x in group["obs"]]
+    np.testing.assert_array_equal(np.stack(labels), group["act"])
+    summary = train_one(args(teacher, "small", 4))
+    assert summary["teacher"] == teacher
+    assert SavedPolicy(str(tmp_path / "small")).net.config["hidden"] == [4]
+    with pytest.raises(ValueError, match="or a saved policy's folder"):
+        make_teacher(str(tmp_path / "nothing"), {})

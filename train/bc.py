@@ -156,8 +156,9 @@ class Args:
     shield's brake check (it would leave the fleet unable to brake safely): more weight on the
     states where its imitation errors become violations; 0: every state once"""
     teacher: str = "expert"
-    """who labels the DAgger states: expert (the dataset's planner expert) or a controller of
-    baselines.policies.controllers (e.g. potential-field, a privileged reactive teacher)"""
+    """who labels the DAgger states: expert (the dataset's planner expert), a controller of
+    baselines.policies.controllers (e.g. potential-field, a privileged reactive teacher), or a
+    saved policy's folder (models/NAME: distillation)"""
     teacher_episodes: int = 0
     """with --dataset '': the first data are this many episodes driven by the teacher in
     --eval-env (training seeds)"""
@@ -240,17 +241,25 @@ def _dataset_expert(folder: Path) -> dict:
 
 
 def make_teacher(teacher: str, expert: dict):
-    """The labeller: the planner expert with the dataset's settings, or a named controller."""
+    """The labeller: the planner expert with the dataset's settings, a named controller, or a
+    saved policy (a folder or ``policy.pt`` of ``models/``: distillation into another network,
+    e.g. a smaller one that acts faster)."""
     from baselines.policies.controllers import CONTROLLERS
 
     if teacher == "expert":
         from baselines.policies.expert import ExpertConfig, ExpertPolicy
 
         return ExpertPolicy(ExpertConfig.from_dict(expert))
-    if teacher not in CONTROLLERS:
-        known = ["expert", *sorted(CONTROLLERS)]
-        raise ValueError(f"--teacher must be one of {known}, got {teacher!r}")
-    return CONTROLLERS[teacher]()
+    if teacher in CONTROLLERS:
+        return CONTROLLERS[teacher]()
+    if Path(teacher).exists():
+        from baselines.data.evaluate import SavedPolicy
+
+        return SavedPolicy(teacher)
+    known = ["expert", *sorted(CONTROLLERS)]
+    raise ValueError(
+        f"--teacher must be one of {known} or a saved policy's folder or file, got {teacher!r}"
+    )
 
 
 def teachers_by_size(teacher: str, by_size: str) -> dict[int | None, str]:
