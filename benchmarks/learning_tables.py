@@ -41,7 +41,10 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
 * ``graph-near+dither-grow+brake-cmd`` and ``local+dither-grow+brake-cmd``: the growing push
   behind ``brake`` with the shield's replacement chosen nearest the unsafe action itself
   (:data:`BRAKE_CMD`) instead of nearest the goal; ``graph-near+dither-hold+brake-cmd``: the
-  held push, withdrawn where refused, behind the same shield.
+  held push, withdrawn where refused, behind the same shield;
+* ``graph-w64``: ``models/graph_bc_randomforest_near_w64`` (``graph-near`` distilled into a
+  graph network of width 64, whose shielded episodes take 0.5-0.7 times the compute), and
+  ``graph-w64+dither-grow+brake-cmd``.
 
 ``--density D`` generates forests of D obstacles per square metre instead of the generator's
 0.06 (the graph policies trained on 0.04, 0.06 and 0.08): a result is read back only for the
@@ -87,6 +90,7 @@ NEAR = "models/graph_bc_randomforest_near"
 NEAR2 = "models/graph_bc_randomforest_near2"
 UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
 ESCAPE3 = "models/graph_bc_randomforest_escape3"
+NARROW = "models/graph_bc_randomforest_near_w64"
 #: The stalled robots' push of the ``+dither`` rows (its standard deviation; the
 #: :class:`~baselines.policies.dither.StallDither` defaults otherwise).
 DITHER = 0.2
@@ -140,6 +144,8 @@ ROWS: dict[str, Row] = {
     "graph-unsafe4+brake": Row(UNSAFE4, "brake"),
     "graph-escape3": Row(ESCAPE3, False),
     "graph-escape3+brake": Row(ESCAPE3, "brake"),
+    "graph-w64": Row(NARROW, False),
+    "graph-w64+dither-grow+brake-cmd": Row(NARROW, BRAKE_CMD, DITHER_GROW),
     "local": Row(LOCAL, False),
     "local+shield": Row(LOCAL, "hold"),
     "local+brake": Row(LOCAL, "brake"),
