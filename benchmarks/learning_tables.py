@@ -43,7 +43,7 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   (:data:`BRAKE_CMD`) instead of nearest the goal; ``graph-near+dither-hold+brake-cmd``: the
   held push, withdrawn where refused, behind the same shield;
 * ``graph-w64``: ``models/graph_bc_randomforest_near_w64`` (``graph-near`` distilled into a
-  graph network of width 64, whose shielded episodes take 0.5-0.7 times the compute), and
+  graph network of width 64, whose shielded episodes take 0.5-0.8 times the compute), and
   ``graph-w64+dither-grow+brake-cmd``.
 
 ``--density D`` generates forests of D obstacles per square metre instead of the generator's

@@ -430,7 +430,8 @@ def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
     view or several fleet sizes)."""
     if args.teacher == "expert" or args.teacher_episodes < 1 or not env_id:
         raise ValueError(
-            "--dataset '' needs --teacher CONTROLLER, --teacher-episodes >= 1 and --eval-env"
+            "--dataset '' needs --teacher CONTROLLER (or a saved policy), --teacher-episodes >= 1 "
+            "and --eval-env"
         )
     if args.teacher_episodes > 1000:  # DAgger round r uses the run's seeds 1000 r + e
         raise ValueError("--teacher-episodes must be at most 1000 (their seeds precede DAgger's)")
