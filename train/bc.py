@@ -244,18 +244,15 @@ def make_teacher(teacher: str, expert: dict):
     """The labeller: the planner expert with the dataset's settings, a named controller, or a
     saved policy (a folder or ``policy.pt`` of ``models/``: distillation into another network,
     e.g. a smaller one that acts faster)."""
+    from baselines.data.evaluate import make_policy
     from baselines.policies.controllers import CONTROLLERS
 
     if teacher == "expert":
         from baselines.policies.expert import ExpertConfig, ExpertPolicy
 
         return ExpertPolicy(ExpertConfig.from_dict(expert))
-    if teacher in CONTROLLERS:
-        return CONTROLLERS[teacher]()
-    if Path(teacher).exists():
-        from baselines.data.evaluate import SavedPolicy
-
-        return SavedPolicy(teacher)
+    if teacher in CONTROLLERS or Path(teacher).exists():
+        return make_policy(teacher)  # gcm evaluate's resolution of a policy spec
     known = ["expert", *sorted(CONTROLLERS)]
     raise ValueError(
         f"--teacher must be one of {known} or a saved policy's folder or file, got {teacher!r}"
