@@ -346,3 +346,45 @@ def test_a_saved_policy_teaches_a_smaller_network(tmp_path):
     assert SavedPolicy(str(tmp_path / "small")).net.config["hidden"] == [4]
     with pytest.raises(ValueError, match="or a saved policy's folder"):
         make_teacher(str(tmp_path / "nothing"), {})
+
+
+def test_a_teacher_behind_the_shield_labels_with_the_shields_choice(tmp_path):
+    """--teacher-shield: each label is what the shielded teacher does (gcm evaluate --shield's
+    Shield around it), and the shield does replace some of the teacher's own actions."""
+    sys.path.insert(0, str(ROOT))
+    from baselines.policies.shield import Shield
+    from train.bc import Args, teacher_dataset, teacher_shield, train_one, training_seed
+
+    shield = {"mode": "brake", "choice": "command"}
+    args = Args(
+        dataset="", teacher="go-to-goal", teacher_shield="{mode: brake, choice: command}",
+        teacher_episodes=2, view="graph", eval_env="gcm_env/RandomForest-v1",
+        fleet_sizes="3", densities="0.2", dagger_max_steps=40, out=str(tmp_path / "run"),
+    )  # fmt: skip
+    data = teacher_dataset(args, args.eval_env, {})
+    labels = data["groups"][3]["act"].reshape(len(data["groups"][3]["act"]), -1)
+    env = gym.make(args.eval_env, generator_kwargs={"n_robots": 3, "density": 0.2},
+                   max_episode_steps=40)  # fmt: skip
+    replay, replaced = [], 0
+    for e in range(2):
+        seed = training_seed(args.seed, e)
+        obs, _ = env.reset(seed=seed)
+        policy = Shield(GoToGoal(), mode="brake", choice="command")
+        policy.reset(env, seed)
+        done = False
+        while not done:
+            a = policy.act(obs)
+            replay.append(a)
+            obs, _, terminated, truncated, _ = env.step(a)
+            done = terminated or truncated
+        replaced += policy.interventions
+    env.close()
+    np.testing.assert_array_equal(np.stack(replay), labels)
+    assert replaced > 0  # the shield's replacements are among the labels
+    assert teacher_shield("") is None and teacher_shield("brake") == "brake"
+    assert teacher_shield("{mode: brake, choice: command}") == shield
+    for bad in ("[1, 2]", "fly", "{mode: brake, choice: nearest}", "{speed: 1}"):
+        with pytest.raises(ValueError, match="--teacher-shield"):
+            teacher_shield(bad)
+    with pytest.raises(ValueError, match="--dagger-replan"):
+        train_one(Args(**{**vars(args), "dagger_replan": True}))

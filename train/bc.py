@@ -55,6 +55,13 @@ planner expert drives and labels the 3-robot episodes (it plans at each reset an
 stalls in front of trunks; ``--expert-kwargs '{clock: progress, max_plans: 12}'`` sets its
 :class:`~baselines.policies.expert.ExpertConfig` (over the dataset's settings, if any).
 
+``--teacher-shield '{mode: brake, choice: command}'`` puts the teacher behind the shield of
+``gcm evaluate --shield`` (:mod:`baselines.policies.shield`): a label is the teacher's action
+where the bounded-acceleration prediction keeps every hard requirement and ``lambda2_min``, else
+the shield's safe replacement. With a saved policy as teacher and ``--init`` the same policy, the
+clone learns its own shielded behaviour: the same actions wherever they are safe, the shield's
+correction where they are not (``--dagger-unsafe-copies`` weights those states).
+
 Loss: mean squared error between the network's output and the expert's action (both in
 [-1, 1]), Adam, minibatches drawn from a ``numpy.random.Generator`` seeded by ``--seed``; a
 tenth of the episodes (at least one) is held out for a validation loss. Outputs under
@@ -165,6 +172,11 @@ class Args:
     teacher_by_size: str = ""
     """comma-separated N:TEACHER pairs (e.g. 3:expert) that replace --teacher for the fleets of
     N robots, in the teacher's episodes and DAgger's labels; '': --teacher for every size"""
+    teacher_shield: str = ""
+    """the teacher behind the safety shield of gcm evaluate --shield: hold or brake (the check),
+    or a YAML mapping of its mode and choice ({mode: brake, choice: command}); each label is the
+    teacher's action where the shield predicts it safe, else the shield's replacement (with a
+    saved policy: the clone learns its own shielded behaviour); '': the teacher alone"""
     expert_kwargs: str = "{}"
     """YAML mapping of ExpertConfig settings (e.g. {clock: progress, max_plans: 12}) over the
     expert teacher's: the dataset's, or the defaults with --dataset ''"""
@@ -240,23 +252,41 @@ def _dataset_expert(folder: Path) -> dict:
     return dict(meta.get("gcm_env", {}).get("expert", {}))
 
 
-def make_teacher(teacher: str, expert: dict):
+def make_teacher(teacher: str, expert: dict, shield: str | dict | None = None):
     """The labeller: the planner expert with the dataset's settings, a named controller, or a
     saved policy (a folder or ``policy.pt`` of ``models/``: distillation into another network,
-    e.g. a smaller one that acts faster)."""
+    e.g. a smaller one that acts faster); behind :func:`~baselines.policies.shield.shielded`'s
+    ``shield`` (None: none)."""
     from baselines.data.evaluate import make_policy
     from baselines.policies.controllers import CONTROLLERS
+    from baselines.policies.shield import shielded
 
     if teacher == "expert":
         from baselines.policies.expert import ExpertConfig, ExpertPolicy
 
-        return ExpertPolicy(ExpertConfig.from_dict(expert))
+        return shielded(ExpertPolicy(ExpertConfig.from_dict(expert)), shield)
     if teacher in CONTROLLERS or Path(teacher).exists():
-        return make_policy(teacher)  # gcm evaluate's resolution of a policy spec
+        return shielded(make_policy(teacher), shield)  # gcm evaluate's resolution of a spec
     known = ["expert", *sorted(CONTROLLERS)]
     raise ValueError(
         f"--teacher must be one of {known} or a saved policy's folder or file, got {teacher!r}"
     )
+
+
+def teacher_shield(text: str) -> str | dict | None:
+    """``--teacher-shield``'s setting for :func:`make_teacher`: None for ``''``, else the check's
+    name or a mapping of mode and choice; one clear error naming the flag otherwise."""
+    value = yaml.safe_load(text) if text.strip() else None
+    if value is not None and not isinstance(value, str | dict):
+        raise ValueError(f"--teacher-shield must be hold, brake or a YAML mapping, got {text!r}")
+    if value is not None:
+        from baselines.policies.shield import shielded
+
+        try:  # the shield's own checks of mode and choice, on a stand-in policy
+            shielded(object(), value)
+        except ValueError as e:
+            raise ValueError(f"--teacher-shield {text!r}: {e}") from None
+    return value
 
 
 def teachers_by_size(teacher: str, by_size: str) -> dict[int | None, str]:
@@ -329,6 +359,7 @@ def dagger_data(
     max_steps: int = 0,
     unsafe_copies: int = 0,
     by_size: dict[int, str] | None = None,
+    shield: str | dict | None = None,
 ) -> tuple:
     """DAgger's new data: the states the clone visits, labelled with the teacher's actions.
 
@@ -339,10 +370,11 @@ def dagger_data(
     fleet sizes and maps; ``max_steps > 0`` caps each episode; ``unsafe_copies > 0`` adds that
     many copies of each state where the clone's action fails the brake check of
     :class:`~baselines.policies.controllers.SafetyFilter`; ``by_size[N]`` names the teacher of
-    the fleets of N robots in place of ``teacher`` (:func:`teachers_by_size`). Returns
-    ``(groups, stats, episodes)``: ``groups[N] = (x, y)``, float32 tensors in the view's layout
-    for the fleets of N robots (central (T, obs_dim); per_robot (T * N, D); graph (T, N, D)),
-    the success and step count, and ``{"lengths": each episode's steps, "n_robots": each
+    the fleets of N robots in place of ``teacher`` (:func:`teachers_by_size`); every teacher is
+    behind ``shield`` (:func:`teacher_shield`; None: none; a shielded expert does not replan).
+    Returns ``(groups, stats, episodes)``: ``groups[N] = (x, y)``, float32 tensors in the view's
+    layout for the fleets of N robots (central (T, obs_dim); per_robot (T * N, D); graph (T, N,
+    D)), the success and step count, and ``{"lengths": each episode's steps, "n_robots": each
     episode's N}``.
     """
     import gymnasium as gym
@@ -353,7 +385,7 @@ def dagger_data(
     from gcm_env.connectivity import GCMModel
 
     by_size = {n: t for n, t in (by_size or {}).items() if n is not None}
-    labellers = {name: make_teacher(name, expert) for name in {teacher, *by_size.values()}}
+    labellers = {name: make_teacher(name, expert, shield) for name in {teacher, *by_size.values()}}
     check = SafetyFilter(mode="brake") if net is not None and unsafe_copies > 0 else None
     settings = env_kwargs if isinstance(env_kwargs, list) else [env_kwargs]
     cap = {"max_episode_steps": int(max_steps)} if max_steps > 0 else {}
@@ -375,7 +407,10 @@ def dagger_data(
         xs, ys = rows.setdefault(n, ([], []))
         done, info, t = False, {}, 0
         while not done:
-            label = labeller.act(obs, replan=replan) if name == "expert" else labeller.act(obs)
+            if name == "expert" and shield is None:
+                label = labeller.act(obs, replan=replan)
+            else:
+                label = labeller.act(obs)
             x = obs
             if view != "central":
                 x = sim.task.observe_agents(sim.state, sim.track.connected)
@@ -438,6 +473,7 @@ def teacher_dataset(args: Args, env_id: str, env_kwargs: dict) -> dict:
     groups, stats, episodes = dagger_data(
         None, args.view, env_id, settings, expert, seeds, True, args.teacher,
         args.dagger_max_steps, by_size=teachers_by_size(args.teacher, args.teacher_by_size),
+        shield=teacher_shield(args.teacher_shield),
     )  # fmt: skip
     out = {
         "groups": {
@@ -552,6 +588,9 @@ def train_one(args: Args) -> dict:
     if args.dagger_unsafe_copies < 0:
         raise ValueError(f"--dagger-unsafe-copies must be >= 0, got {args.dagger_unsafe_copies}")
     by_size = teachers_by_size(args.teacher, args.teacher_by_size)
+    shield = teacher_shield(args.teacher_shield)
+    if shield is not None and args.dagger_replan:
+        raise ValueError("--dagger-replan needs the expert alone, not behind --teacher-shield")
 
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -681,6 +720,7 @@ def train_one(args: Args) -> dict:
             args.dagger_max_steps,
             args.dagger_unsafe_copies,
             by_size,
+            shield,
         )
         for n, (x_new, y_new) in new.items():
             x, y = train.get(n, (x_new[:0], y_new[:0]))
@@ -714,6 +754,7 @@ def train_one(args: Args) -> dict:
         "dagger": dagger,
         "teacher": args.teacher,
         **({"teacher_by_size": args.teacher_by_size} if args.teacher_by_size else {}),
+        **({"teacher_shield": shield} if shield is not None else {}),
         "teacher_success": data.get("teacher_success"),
         "samples": sum(len(x) for x, _ in train.values()),
         "best_val_loss": best,
