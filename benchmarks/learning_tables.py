@@ -44,7 +44,10 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   held push, withdrawn where refused, behind the same shield;
 * ``graph-w64``: ``models/graph_bc_randomforest_near_w64`` (``graph-near`` distilled into a
   graph network of width 64, whose shielded episodes take 0.5-0.8 times the compute), and
-  ``graph-w64+dither-grow+brake-cmd``.
+  ``graph-w64+dither-grow+brake-cmd``;
+* ``graph-selfshield``: ``models/graph_bc_randomforest_selfshield`` (``graph-near`` continued
+  with DAgger labels from itself behind the ``-cmd`` shield, ``train/bc.py --teacher-shield``),
+  with ``+dither-grow`` and ``+dither-grow+brake-cmd``.
 
 ``--density D`` generates forests of D obstacles per square metre instead of the generator's
 0.06 (the graph policies trained on 0.04, 0.06 and 0.08): a result is read back only for the
@@ -91,6 +94,7 @@ NEAR2 = "models/graph_bc_randomforest_near2"
 UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
 ESCAPE3 = "models/graph_bc_randomforest_escape3"
 NARROW = "models/graph_bc_randomforest_near_w64"
+SELFSHIELD = "models/graph_bc_randomforest_selfshield"
 #: The stalled robots' push of the ``+dither`` rows (its standard deviation; the
 #: :class:`~baselines.policies.dither.StallDither` defaults otherwise).
 DITHER = 0.2
@@ -146,6 +150,9 @@ ROWS: dict[str, Row] = {
     "graph-escape3+brake": Row(ESCAPE3, "brake"),
     "graph-w64": Row(NARROW, False),
     "graph-w64+dither-grow+brake-cmd": Row(NARROW, BRAKE_CMD, DITHER_GROW),
+    "graph-selfshield": Row(SELFSHIELD, False),
+    "graph-selfshield+dither-grow": Row(SELFSHIELD, False, DITHER_GROW),
+    "graph-selfshield+dither-grow+brake-cmd": Row(SELFSHIELD, BRAKE_CMD, DITHER_GROW),
     "local": Row(LOCAL, False),
     "local+shield": Row(LOCAL, "hold"),
     "local+brake": Row(LOCAL, "brake"),
