@@ -232,7 +232,7 @@ def test_the_command_choice_keeps_a_blind_policy_safe_and_is_set_by_name(tmp_pat
     assert doc["summary"]["violation_rate"] == 0.0 and doc["summary"]["shield_rate"] > 0
     with pytest.raises(ValueError, match="choice must be one of"):
         shielded(FullAhead(), {"mode": "brake", "choice": "nearest"})
-    with pytest.raises(ValueError, match="settings are mode and choice"):
+    with pytest.raises(ValueError, match="settings are mode, choice and lambda2_margin"):
         shielded(FullAhead(), {"mode": "brake", "horizon": 3})
     out = tmp_path / "c.json"
     argv = ["evaluate", "go-to-goal", "--env", "gcm_env/Open-v1", "--seeds", "0", "-q"]
@@ -300,8 +300,45 @@ def test_the_prediction_and_its_first_bad_step_are_the_step_by_step_ones(mode):
             broken = np.any(model.violations(p), axis=0).any(-1)
             bad = broken | (lam < model.params.lambda2_min)
             first = np.where(bad.any(1), np.argmax(bad, 1) + 1, filt._steps + 1)
-            assert np.array_equal(filt._first_bad(p), first)
+            assert np.array_equal(filt._first_bad(p)[0], first)
             firsts.update(first.tolist())
     assert len(firsts) > 5  # early, late and no bad steps
     # braking paths end once the fleet has stopped; a held command flies the whole horizon
     assert len(lengths) > 1 if mode == "brake" else lengths == {filt._steps}
+
+
+def test_a_lambda2_margin_is_stricter_and_keeps_the_task_requirement_first():
+    """``lambda2_margin``: a command safe under it is safe without it; a margin no fleet can keep
+    makes every command unsafe, and the replacement is then the one chosen without a margin
+    (the task's requirement ranks first, the margin only breaks its ties)."""
+    from baselines.policies.shield import shielded
+
+    env = _wall_env()
+    obs, _ = env.reset(seed=0)
+    plain, strict, huge = (
+        Shield(FullAhead(), mode="brake", choice="command", lambda2_margin=m) for m in (0, 1, 1e6)
+    )
+    for shield in (plain, strict, huge):
+        shield.reset(env, 0)
+    unsafe_seen = 0
+    for _ in range(60):
+        command = plain.filter.command(FullAhead.act(plain.policy, obs))
+        safe = plain.filter.is_safe(command)
+        assert not strict.filter.is_safe(command) or safe
+        assert not huge.filter.is_safe(command)
+        if not safe:
+            unsafe_seen += 1
+            np.testing.assert_array_equal(
+                huge.filter.alternative(command), plain.filter.alternative(command)
+            )
+        obs, *_ = env.step(plain.act(obs))
+        huge.filter._rng = np.random.default_rng(unsafe_seen)  # the same draws for both
+        plain.filter._rng = np.random.default_rng(unsafe_seen)
+    assert unsafe_seen > 0
+    assert "lambda2 margin 1" in strict.name and "margin" not in plain.name
+    assert (
+        shielded(GoToGoal(), {"mode": "brake", "lambda2_margin": 0.5}).filter.lambda2_margin == 0.5
+    )
+    for bad in (-1, "a", True):
+        with pytest.raises(ValueError, match="lambda2_margin"):
+            shielded(GoToGoal(), {"lambda2_margin": bad})

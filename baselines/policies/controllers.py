@@ -294,6 +294,11 @@ class SafetyFilter:
         sigma: standard deviation of their perturbation, in action units.
         mode: ``"hold"`` or ``"brake"``.
         choice: ``"goal"`` or ``"command"``.
+        lambda2_margin: a check stricter than the task's (0: the task's): a command is safe when
+            its prediction also keeps ``lambda2 >= lambda2_min + lambda2_margin``; an unsafe one
+            is replaced by the alternative whose first step below ``lambda2_min`` or breaking a
+            hard requirement is latest, then whose first step below the margin is latest, then
+            by ``choice``. A teacher behind it leaves its student that margin for its errors.
     """
 
     MODES = ("hold", "brake")
@@ -306,13 +311,17 @@ class SafetyFilter:
         sigma: float = 0.8,
         mode: str = "hold",
         choice: str = "goal",
+        lambda2_margin: float = 0.0,
     ) -> None:
         if mode not in self.MODES:
             raise ValueError(f"safety filter mode must be one of {self.MODES}, got {mode!r}")
         if choice not in self.CHOICES:
             raise ValueError(f"safety filter choice must be one of {self.CHOICES}, got {choice!r}")
         self.horizon, self.candidates, self.sigma = int(horizon), int(candidates), float(sigma)
+        if not math.isfinite(lambda2_margin) or lambda2_margin < 0:
+            raise ValueError(f"safety filter lambda2_margin must be >= 0, got {lambda2_margin!r}")
         self.mode, self.choice = mode, choice
+        self.lambda2_margin = float(lambda2_margin)
 
     def reset(self, sim: Any, model: GCMModel, seed: int | None = None) -> None:
         """Attach to the env's simulation (just reset) and the GCM model of its scenario."""
@@ -338,7 +347,7 @@ class SafetyFilter:
     def is_safe(self, command: np.ndarray) -> bool:
         """Whether the fleet stays valid over the check of ``mode`` under ``command`` (N, A)."""
         path = self._path(np.asarray(command, dtype=np.float64)[None])
-        return bool(self._first_bad(path)[0] > self._steps)
+        return bool(self._first_bad(path)[1][0] > self._steps)
 
     def filter(self, command: np.ndarray) -> tuple[np.ndarray, bool]:
         """``(command, False)`` when ``command`` (N, A), float64, is predicted safe, else
@@ -358,10 +367,14 @@ class SafetyFilter:
             [command[None], 0.5 * command[None], 0.0 * command[None], command[None] + noise]
         )
         options = np.clip(options, -1.0, 1.0)
-        first, dist = self.predict(options)
+        path = self._path(options)
+        first, strict = self._first_bad(path)
         if self.choice == "command":
             dist = np.linalg.norm((options - command).reshape(len(options), -1), axis=1)
-        best = int(np.lexsort((dist, -first))[0])  # latest first bad step, then nearest
+        else:
+            dist = np.linalg.norm(path[:, -1, :, :3].mean(axis=1) - self._goal_centre, axis=-1)
+        # latest first bad step, then latest below the margin (the same without one), nearest
+        best = int(np.lexsort((dist, -strict, -first))[0])
         return options[best]
 
     def predict(self, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -370,20 +383,30 @@ class SafetyFilter:
         and the distance of the fleet's final centroid to the goal's, each (K,)."""
         path = self._path(commands)
         centre = path[:, -1, :, :3].mean(axis=1)
-        return self._first_bad(path), np.linalg.norm(centre - self._goal_centre, axis=-1)
+        return self._first_bad(path)[0], np.linalg.norm(centre - self._goal_centre, axis=-1)
 
     def _path(self, commands: np.ndarray) -> np.ndarray:
         """The predicted configurations (K, H, N, 4) of K commands (K, N, A) under ``mode``."""
         return _predict_configs(self._sim, commands, self._steps, self._hold)
 
-    def _first_bad(self, path: np.ndarray) -> np.ndarray:
+    def _first_bad(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The first step (K,) of each predicted path (K, H, N, 4) that is invalid, counted
-        from 1 (``steps + 1``: none). Invalid is the model's validity flag: a hard requirement
+        from 1 (``steps + 1``: none), and the first that is invalid or below the margin (the
+        same array without one). Invalid is the model's validity flag: a hard requirement
         broken (a factor of some alpha_i at 0, the same zeros ``GCMModel.violations`` flags) or
         out of bounds, or ``lambda2 < lambda2_min``."""
-        valid = self._model.evaluate_state(path)[2]
-        first = np.argmin(valid, axis=1) + 1  # the first False (0 where all are True)
-        first[valid.all(axis=1)] = self._steps + 1
+        lam, _, valid = self._model.evaluate_state(path)
+        first = self._first_false(valid)
+        if not self.lambda2_margin:
+            return first, first
+        floor = self._model.params.lambda2_min + self.lambda2_margin
+        return first, self._first_false(valid & (lam >= floor))
+
+    def _first_false(self, ok: np.ndarray) -> np.ndarray:
+        """The first False step (K,) of each row of ``ok`` (K, H), from 1 (``steps + 1``:
+        none)."""
+        first = np.argmin(ok, axis=1) + 1  # the first False (0 where all are True)
+        first[ok.all(axis=1)] = self._steps + 1
         return first
 
 

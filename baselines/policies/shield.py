@@ -35,11 +35,14 @@ class Shield:
 
     Args:
         policy: any object with ``reset(env, seed)`` and ``act(obs) -> action``.
-        horizon, candidates, sigma, mode, choice: the :class:`SafetyFilter`'s settings
+        horizon, candidates, sigma, mode, choice, lambda2_margin: the :class:`SafetyFilter`'s
+            settings
             (``mode``: ``"hold"``, the command held for ``horizon`` steps, or ``"brake"``, the
             command for one step and then braking to a stop, the less intrusive check;
             ``choice``: the replacement whose fleet ends nearest the goal, ``"goal"``, or the
-            one nearest the command, ``"command"``).
+            one nearest the command, ``"command"``; ``lambda2_margin``: a check stricter than the
+            task's, for a teacher whose student needs room for its errors, ``train/bc.py
+            --teacher-shield``).
 
     Attributes:
         interventions: steps of the current episode whose action the filter replaced.
@@ -59,14 +62,16 @@ class Shield:
         sigma: float = 0.8,
         mode: str = "hold",
         choice: str = "goal",
+        lambda2_margin: float = 0.0,
     ) -> None:
         self.policy = policy
-        self.filter = SafetyFilter(horizon, candidates, sigma, mode, choice)
+        self.filter = SafetyFilter(horizon, candidates, sigma, mode, choice, lambda2_margin)
         inner = getattr(policy, "name", type(policy).__name__)
         #: what the shield adds to a policy's name in results
         notes = ([] if mode == "hold" else [mode]) + (
             [] if choice == "goal" else ["nearest the command"]
         )
+        notes += [f"lambda2 margin {lambda2_margin:g}"] if lambda2_margin else []
         self.suffix = " + shield" + (f" ({', '.join(notes)})" if notes else "")
         self.name = inner + self.suffix
         self.interventions = 0
@@ -101,14 +106,21 @@ class Shield:
 def shielded(policy: Any, shield: bool | str | Mapping[str, str] | None) -> Any:
     """``policy`` as it is (``shield`` False or None) or behind a :class:`Shield`: ``True`` is
     the ``"hold"`` check, a string names the mode (``"hold"`` or ``"brake"``), a mapping gives
-    the :class:`Shield`'s keyword arguments (``{"mode": "brake", "choice": "command"}``)."""
+    the :class:`Shield`'s keyword arguments (``{"mode": "brake", "choice": "command"}``, and
+    optionally ``lambda2_margin``)."""
     if shield is None or shield is False:
         return policy
+    margin = 0.0
     if isinstance(shield, Mapping):
-        unknown = set(shield) - {"mode", "choice"}
+        unknown = set(shield) - {"mode", "choice", "lambda2_margin"}
         if unknown:
-            raise ValueError(f"shield settings are mode and choice, got {sorted(unknown)}")
+            raise ValueError(
+                f"shield settings are mode, choice and lambda2_margin, got {sorted(unknown)}"
+            )
         mode, choice = shield.get("mode", "hold"), shield.get("choice", "goal")
+        margin = shield.get("lambda2_margin", 0.0)
+        if isinstance(margin, bool) or not isinstance(margin, int | float) or not margin >= 0:
+            raise ValueError(f"shield lambda2_margin must be a number >= 0, got {margin!r}")
     else:
         mode, choice = ("hold" if shield is True else shield), "goal"
     if mode not in SafetyFilter.MODES:
@@ -118,4 +130,4 @@ def shielded(policy: Any, shield: bool | str | Mapping[str, str] | None) -> Any:
         )
     if choice not in SafetyFilter.CHOICES:
         raise ValueError(f"shield choice must be one of {SafetyFilter.CHOICES}, got {choice!r}")
-    return Shield(policy, mode=mode, choice=choice)
+    return Shield(policy, mode=mode, choice=choice, lambda2_margin=float(margin))
