@@ -58,7 +58,8 @@ stalls in front of trunks; ``--expert-kwargs '{clock: progress, max_plans: 12}'`
 ``--teacher-shield '{mode: brake, choice: command}'`` puts the teacher behind the shield of
 ``gcm evaluate --shield`` (:mod:`baselines.policies.shield`): a label is the teacher's action
 where the bounded-acceleration prediction keeps every hard requirement and ``lambda2_min``, else
-the shield's safe replacement. With a saved policy as teacher and ``--init`` the same policy, the
+the shield's safe replacement (``lambda2_margin: M`` in the mapping: safe also needs ``lambda2 >=
+lambda2_min + M``, room for the student's errors). With a saved policy as teacher and ``--init`` the same policy, the
 clone learns its own shielded behaviour: the same actions wherever they are safe, the shield's
 correction where they are not (``--dagger-unsafe-copies`` weights those states).
 
@@ -174,9 +175,10 @@ class Args:
     N robots, in the teacher's episodes and DAgger's labels; '': --teacher for every size"""
     teacher_shield: str = ""
     """the teacher behind the safety shield of gcm evaluate --shield: hold or brake (the check),
-    or a YAML mapping of its mode and choice ({mode: brake, choice: command}); each label is the
-    teacher's action where the shield predicts it safe, else the shield's replacement (with a
-    saved policy: the clone learns its own shielded behaviour); '': the teacher alone"""
+    or a YAML mapping of its mode, choice and lambda2_margin ({mode: brake, choice: command});
+    each label is the teacher's action where the shield predicts it safe, else the shield's
+    replacement (with a saved policy: the clone learns its own shielded behaviour); a margin
+    makes the check stricter than the task's; '': the teacher alone"""
     expert_kwargs: str = "{}"
     """YAML mapping of ExpertConfig settings (e.g. {clock: progress, max_plans: 12}) over the
     expert teacher's: the dataset's, or the defaults with --dataset ''"""
@@ -275,7 +277,8 @@ def make_teacher(teacher: str, expert: dict, shield: str | dict | None = None):
 
 def teacher_shield(text: str) -> str | dict | None:
     """``--teacher-shield``'s setting for :func:`make_teacher`: None for ``''``, else the check's
-    name or a mapping of mode and choice; one clear error naming the flag otherwise."""
+    name or a mapping of mode, choice and lambda2_margin; one clear error naming the flag
+    otherwise."""
     value = yaml.safe_load(text) if text.strip() else None
     if value is not None and not isinstance(value, str | dict):
         raise ValueError(f"--teacher-shield must be hold, brake or a YAML mapping, got {text!r}")
