@@ -59,9 +59,10 @@ stalls in front of trunks; ``--expert-kwargs '{clock: progress, max_plans: 12}'`
 ``gcm evaluate --shield`` (:mod:`baselines.policies.shield`): a label is the teacher's action
 where the bounded-acceleration prediction keeps every hard requirement and ``lambda2_min``, else
 the shield's safe replacement (``lambda2_margin: M`` in the mapping: safe also needs ``lambda2 >=
-lambda2_min + M``, room for the student's errors). With a saved policy as teacher and ``--init`` the same policy, the
-clone learns its own shielded behaviour: the same actions wherever they are safe, the shield's
-correction where they are not (``--dagger-unsafe-copies`` weights those states).
+lambda2_min + M``, room for the student's errors). With a saved policy as teacher and ``--init``
+the same policy, the clone learns its own shielded behaviour: the same actions wherever they are
+safe, the shield's correction where they are not (``--dagger-unsafe-copies`` weights those
+states).
 
 Loss: mean squared error between the network's output and the expert's action (both in
 [-1, 1]), Adam, minibatches drawn from a ``numpy.random.Generator`` seeded by ``--seed``; a
