@@ -47,7 +47,9 @@ scenario's own fleet size, ``--sizes`` unused; maps the policies never trained o
   ``graph-w64+dither-grow+brake-cmd``;
 * ``graph-selfshield``: ``models/graph_bc_randomforest_selfshield`` (``graph-near`` continued
   with DAgger labels from itself behind the ``-cmd`` shield, ``train/bc.py --teacher-shield``),
-  with ``+dither-grow`` and ``+dither-grow+brake-cmd``.
+  with ``+dither-grow`` and ``+dither-grow+brake-cmd``; ``graph-selfshield-margin`` and its
+  ``+dither-grow+brake-cmd`` row: ``models/graph_bc_randomforest_selfshield_margin``, the same
+  recipe with the teacher's shield stricter on ``lambda2`` (``lambda2_margin: 0.3``).
 
 ``--density D`` generates forests of D obstacles per square metre instead of the generator's
 0.06 (the graph policies trained on 0.04, 0.06 and 0.08): a result is read back only for the
@@ -95,6 +97,7 @@ UNSAFE4 = "models/graph_bc_randomforest_unsafe4"
 ESCAPE3 = "models/graph_bc_randomforest_escape3"
 NARROW = "models/graph_bc_randomforest_near_w64"
 SELFSHIELD = "models/graph_bc_randomforest_selfshield"
+SELFSHIELD_MARGIN = "models/graph_bc_randomforest_selfshield_margin"
 #: The stalled robots' push of the ``+dither`` rows (its standard deviation; the
 #: :class:`~baselines.policies.dither.StallDither` defaults otherwise).
 DITHER = 0.2
@@ -153,6 +156,8 @@ ROWS: dict[str, Row] = {
     "graph-selfshield": Row(SELFSHIELD, False),
     "graph-selfshield+dither-grow": Row(SELFSHIELD, False, DITHER_GROW),
     "graph-selfshield+dither-grow+brake-cmd": Row(SELFSHIELD, BRAKE_CMD, DITHER_GROW),
+    "graph-selfshield-margin": Row(SELFSHIELD_MARGIN, False),
+    "graph-selfshield-margin+dither-grow+brake-cmd": Row(SELFSHIELD_MARGIN, BRAKE_CMD, DITHER_GROW),
     "local": Row(LOCAL, False),
     "local+shield": Row(LOCAL, "hold"),
     "local+brake": Row(LOCAL, "brake"),
