@@ -372,7 +372,7 @@ class SafetyFilter:
         if self.choice == "command":
             dist = np.linalg.norm((options - command).reshape(len(options), -1), axis=1)
         else:
-            dist = np.linalg.norm(path[:, -1, :, :3].mean(axis=1) - self._goal_centre, axis=-1)
+            dist = self._goal_distance(path)
         # latest first bad step, then latest below the margin (the same without one), nearest
         best = int(np.lexsort((dist, -strict, -first))[0])
         return options[best]
@@ -382,8 +382,11 @@ class SafetyFilter:
         breaks a hard requirement or has ``lambda2 < lambda2_min`` (past the last step: none),
         and the distance of the fleet's final centroid to the goal's, each (K,)."""
         path = self._path(commands)
-        centre = path[:, -1, :, :3].mean(axis=1)
-        return self._first_bad(path)[0], np.linalg.norm(centre - self._goal_centre, axis=-1)
+        return self._first_bad(path)[0], self._goal_distance(path)
+
+    def _goal_distance(self, path: np.ndarray) -> np.ndarray:
+        """The distance (K,) of each predicted path's (K, H, N, 4) final centroid to the goal's."""
+        return np.linalg.norm(path[:, -1, :, :3].mean(axis=1) - self._goal_centre, axis=-1)
 
     def _path(self, commands: np.ndarray) -> np.ndarray:
         """The predicted configurations (K, H, N, 4) of K commands (K, N, A) under ``mode``."""

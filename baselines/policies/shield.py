@@ -36,13 +36,12 @@ class Shield:
     Args:
         policy: any object with ``reset(env, seed)`` and ``act(obs) -> action``.
         horizon, candidates, sigma, mode, choice, lambda2_margin: the :class:`SafetyFilter`'s
-            settings
-            (``mode``: ``"hold"``, the command held for ``horizon`` steps, or ``"brake"``, the
-            command for one step and then braking to a stop, the less intrusive check;
-            ``choice``: the replacement whose fleet ends nearest the goal, ``"goal"``, or the
-            one nearest the command, ``"command"``; ``lambda2_margin``: a check stricter than the
-            task's, for a teacher whose student needs room for its errors, ``train/bc.py
-            --teacher-shield``).
+            settings (``mode``: ``"hold"``, the command held for ``horizon`` steps, or
+            ``"brake"``, the command for one step and then braking to a stop, the less intrusive
+            check; ``choice``: the replacement whose fleet ends nearest the goal, ``"goal"``, or
+            the one nearest the command, ``"command"``; ``lambda2_margin``: a check stricter
+            than the task's, for a teacher whose student needs room for its errors,
+            ``train/bc.py --teacher-shield``).
 
     Attributes:
         interventions: steps of the current episode whose action the filter replaced.
