@@ -319,7 +319,9 @@ class SafetyFilter:
             raise ValueError(f"safety filter choice must be one of {self.CHOICES}, got {choice!r}")
         self.horizon, self.candidates, self.sigma = int(horizon), int(candidates), float(sigma)
         if not math.isfinite(lambda2_margin) or lambda2_margin < 0:
-            raise ValueError(f"safety filter lambda2_margin must be >= 0, got {lambda2_margin!r}")
+            raise ValueError(
+                f"safety filter lambda2_margin must be a finite number >= 0, got {lambda2_margin!r}"
+            )
         self.mode, self.choice = mode, choice
         self.lambda2_margin = float(lambda2_margin)
 

@@ -118,8 +118,8 @@ def shielded(policy: Any, shield: bool | str | Mapping[str, str] | None) -> Any:
             )
         mode, choice = shield.get("mode", "hold"), shield.get("choice", "goal")
         margin = shield.get("lambda2_margin", 0.0)
-        if isinstance(margin, bool) or not isinstance(margin, int | float) or not margin >= 0:
-            raise ValueError(f"shield lambda2_margin must be a number >= 0, got {margin!r}")
+        if isinstance(margin, bool) or not isinstance(margin, int | float):  # range: the filter's
+            raise ValueError(f"shield lambda2_margin must be a number, got {margin!r}")
     else:
         mode, choice = ("hold" if shield is True else shield), "goal"
     if mode not in SafetyFilter.MODES:
